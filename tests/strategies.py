@@ -1,0 +1,71 @@
+"""Hypothesis strategies: small random ReLU networks and boxes valid by construction.
+
+Weights and biases are integers / 4, exact in binary, which makes degenerate arrangements
+(identically zero pre-activations, hyperplanes through box corners) common on purpose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import strategies as st
+
+from verify.network import ReluNetwork
+
+INPUT_NAMES = ("z1", "z2", "z3", "z4", "v")
+
+
+def quarter(lo: int = -8, hi: int = 8) -> st.SearchStrategy[float]:
+    """Multiples of 1/4 in [lo/4, hi/4]."""
+    return st.integers(lo, hi).map(lambda k: k / 4)
+
+
+@st.composite
+def networks(
+    draw: st.DrawFn,
+    *,
+    min_inputs: int = 1,
+    max_inputs: int = 3,
+    max_depth: int = 3,
+    max_width: int = 8,
+    max_hidden: int = 12,
+) -> ReluNetwork:
+    """A ReLU network with 1..max_depth hidden layers, widths 1..max_width, at most max_hidden
+    hidden neurons in all, weights and biases integers/4."""
+    d = draw(st.integers(min_inputs, max_inputs))
+    depth = draw(st.integers(1, max_depth))
+    widths: list[int] = []
+    left = max_hidden
+    for k in range(depth):
+        if left < 1:
+            break
+        w = draw(st.integers(1, min(max_width, left - (depth - k - 1) if left > depth - k - 1 else left)))
+        widths.append(w)
+        left -= w
+    sizes = [d] + widths + [1]
+    weights, biases = [], []
+    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        W = np.array(draw(st.lists(st.lists(quarter(), min_size=fan_in, max_size=fan_in),
+                                   min_size=fan_out, max_size=fan_out)))
+        b = np.array(draw(st.lists(quarter(), min_size=fan_out, max_size=fan_out)))
+        weights.append(W)
+        biases.append(b)
+    names = INPUT_NAMES[-d:] if d < len(INPUT_NAMES) else INPUT_NAMES
+    return ReluNetwork(inputs=tuple(names), weights=tuple(weights), biases=tuple(biases))
+
+
+@st.composite
+def boxes(draw: st.DrawFn, d: int, *, contain_origin: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """A box with lower < upper by construction (widths at least 1/4); optionally containing 0."""
+    lo, hi = [], []
+    for _ in range(d):
+        if contain_origin:
+            a = draw(st.integers(1, 8)) / 4
+            b = draw(st.integers(1, 8)) / 4
+            lo.append(-a)
+            hi.append(b)
+        else:
+            a = draw(st.integers(-8, 6)) / 4
+            w = draw(st.integers(1, 8)) / 4
+            lo.append(a)
+            hi.append(a + w)
+    return np.array(lo), np.array(hi)

@@ -1,0 +1,47 @@
+"""Reading and writing network files. JSON is native; ONNX and torch files are imported by
+:mod:`verify.network.onnx_io` and :mod:`verify.network.torch_io` (lazy: their libraries load only
+when such a file is read)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+from ..errors import InputError
+from .core import ReluNetwork
+
+
+def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> ReluNetwork:
+    """Load a network from JSON, ONNX (``.onnx``) or torch (``.pt``/``.pth``) format.
+
+    ``inputs`` names the inputs for formats that do not carry the contract's names (ONNX, torch).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such network file")
+    suffix = p.suffix.lower()
+    if suffix == ".onnx":
+        from .onnx_io import load_onnx
+
+        return load_onnx(p, inputs=inputs)
+    if suffix in (".pt", ".pth"):
+        from .torch_io import load_torch
+
+        return load_torch(p, inputs=inputs)
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not valid JSON ({exc})") from None
+    net = ReluNetwork.from_dict(data, source=str(p))
+    if inputs is not None and tuple(inputs) != net.inputs:
+        raise InputError(f"{p}.inputs: expected {list(inputs)}, found {list(net.inputs)}")
+    return net
+
+
+def save_network(net: ReluNetwork, path: str | Path) -> None:
+    """Write the JSON network format atomically (no half-written file on failure)."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(net.to_dict(), indent=1) + "\n")
+    tmp.replace(p)
