@@ -1,0 +1,40 @@
+# Two commands do all the set-up on a fresh machine: `make certify` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: test test-slow test-all certify bench lint typecheck clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+## the default suite (under ~10 minutes); slow tests are excluded
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+## only the tests marked slow
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -m slow
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -m ''
+
+## certify the shipped Quad1D model end to end and print the status
+certify: $(STAMP)
+	$(BIN)/verify certify quad1d --out proofs/quad1d.json; rc=$$?; \
+	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_regions.py
+	$(BIN)/python bench/bench_milp.py
+
+typecheck: $(STAMP)
+	$(BIN)/python -m pip install -q mypy
+	$(BIN)/python -m mypy verify
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

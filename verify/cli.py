@@ -1,0 +1,250 @@
+"""Command line: ``verify <subcommand>``. Exit codes (contracts section 5):
+0 success, 1 refuted/invalid, 2 bad input or usage, 3 inconclusive or not applicable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .errors import SolverError, VerifyError
+
+EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+
+log = logging.getLogger("verify")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 2 and a one-line message (its default is also 2)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _emit(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only when stderr is a terminal."""
+
+    def __init__(self, label: str, *, enabled: bool | None = None) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def __call__(self, frac: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * min(max(frac, 0.0), 1.0))
+        if pct == self._last:
+            return
+        self._last = pct
+        bar = "#" * (pct // 4)
+        sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+        if pct >= 100:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self._last < 100:
+            self(1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# subcommands
+# ----------------------------------------------------------------------------------------------
+def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
+    from .errors import InputError
+
+    if values is None:
+        return None
+    try:
+        arr = np.array([float(v) for v in values])
+    except ValueError:
+        raise InputError(f"{name}: expected numbers, found {' '.join(values)}") from None
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: expected finite numbers")
+    return arr
+
+
+def cmd_regions(args: argparse.Namespace) -> int:
+    from .errors import InputError
+    from .network import load_network
+    from .regions import enumerate_regions
+
+    net = load_network(args.network)
+    lo, hi = _floats(args.lower, "--lower"), _floats(args.upper, "--upper")
+    if lo is None or hi is None:
+        box = net.input_box
+        if box is None:
+            raise InputError(f"{args.network}: no input_lower/input_upper stored; give --lower and --upper")
+        lo = box[0] if lo is None else lo
+        hi = box[1] if hi is None else hi
+    for name, arr in (("--lower", lo), ("--upper", hi)):
+        if arr.shape != (net.n_inputs,):
+            raise InputError(f"{name}: expected {net.n_inputs} numbers ({' '.join(net.inputs)}), found {arr.size}")
+    if np.any(lo >= hi):
+        raise InputError("--lower: each lower bound must be below its upper bound")
+    t0 = time.perf_counter()
+    regions = enumerate_regions(net, lo, hi)
+    dt = time.perf_counter() - t0
+    if args.json:
+        _emit(
+            {
+                "regions": len(regions),
+                "inputs": list(net.inputs),
+                "lower": lo,
+                "upper": hi,
+                "hidden": list(net.hidden_sizes),
+                "seconds": dt,
+                "list": [
+                    {
+                        "pattern": "".join("1" if a else "0" for a in r.pattern),
+                        "interior_point": r.interior_point,
+                        "affine": {"c": r.c, "c0": r.c0},
+                        "facets": int(r.polytope.A.shape[0]),
+                    }
+                    for r in regions
+                ]
+                if args.list
+                else None,
+            }
+        )
+    else:
+        print(f"{len(regions)} full-dimensional activation regions of a {net.n_inputs}-"
+              f"{'-'.join(map(str, net.hidden_sizes))}-1 network in the box "
+              f"[{', '.join(f'{a:g}..{b:g}' for a, b in zip(lo, hi))}] ({dt:.3f} s)")
+    return EXIT_OK
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .model import load_model
+    from .network import save_network
+    from .network.train import TrainSettings, train_network
+
+    model = load_model(args.model, config=args.config)
+    settings = TrainSettings(
+        hidden=tuple(args.hidden),
+        seed=args.seed,
+        mse_steps=args.mse_steps,
+        minimax_steps=args.minimax_steps,
+        restarts=args.restarts,
+    )
+    lo, hi = model.workspace
+    bar = Progress(f"training {model.name}")
+    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
+    bar.close()
+    out = Path(args.out) if args.out else model.network_path
+    meta = dict(res.network.metadata)
+    meta["model"] = model.name
+    meta["config"] = model.config
+    from .network import ReluNetwork
+
+    net = ReluNetwork(res.network.inputs, res.network.weights, res.network.biases, meta)
+    save_network(net, out)
+    summary = {
+        "network": str(out),
+        "model": model.name,
+        "config": model.config,
+        "hidden": list(settings.hidden),
+        "sampled_max_error": res.sampled_max_error,
+        "sampled_rms_error": res.sampled_rms_error,
+        "eval_grid_per_dim": res.eval_grid,
+        "seconds": res.seconds,
+    }
+    if args.json:
+        _emit(summary)
+    else:
+        print(f"wrote {out}: {model.network_inputs} -> {settings.hidden} -> 1, sampled max error "
+              f"{res.sampled_max_error:.3e} on a {res.eval_grid}^{len(lo)} grid (a lower estimate of the "
+              f"sup, not a bound) in {res.seconds:.1f} s")
+    return EXIT_OK
+
+
+def _not_yet(issue: str) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        sys.stderr.write(f"verify {args.command}: not implemented yet ({issue}); nothing was computed\n")
+        return EXIT_BAD_INPUT
+
+    return run
+
+
+# ----------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (repeatable)")
+    p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+
+    r = sub.add_parser("regions", help="full-dimensional activation regions of a network inside a box")
+    r.add_argument("network", help="network file (JSON, ONNX or torch)")
+    r.add_argument("--lower", nargs="+", metavar="X", help="one lower bound per network input")
+    r.add_argument("--upper", nargs="+", metavar="X", help="one upper bound per network input")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--list", action="store_true", help="with --json: include every region")
+    r.set_defaults(func=cmd_regions)
+
+    t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
+    t.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
+    t.add_argument("--config", help="named configuration of the model (workspace + network)")
+    t.add_argument("--hidden", type=int, nargs="+", default=[5], metavar="W", help="hidden layer widths (default: 5)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--mse-steps", type=int, default=3000)
+    t.add_argument("--minimax-steps", type=int, default=4000)
+    t.add_argument("--restarts", type=int, default=3)
+    t.add_argument("--out", help="output file (default: the model's network file)")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    for name, issue, helptext in (
+        ("level", "issue 3", "the largest certified level for a problem file"),
+        ("certify", "issues 3-4", "Procedure 1 plus the second pass; writes a certificate"),
+        ("check", "issue 4", "the independent certificate checker"),
+        ("audit", "issue 6", "audit of a trained network"),
+        ("simulate", "issue 5", "closed-loop simulation with timing"),
+        ("report", "issue 6", "HTML certificate report"),
+    ):
+        s = sub.add_parser(name, help=f"{helptext} (not implemented yet: {issue})")
+        s.add_argument("rest", nargs=argparse.REMAINDER)
+        s.set_defaults(func=_not_yet(issue))
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    level = logging.ERROR if args.quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args))
+    except SolverError as exc:
+        sys.stderr.write(f"verify {args.command}: inconclusive: {str(exc).splitlines()[0]}\n")
+        return EXIT_INCONCLUSIVE
+    except VerifyError as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"verify {args.command}: error: {msg}\n")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130

@@ -1,0 +1,122 @@
+"""Import and export of torch networks (``nn.Sequential`` of Linear/ReLU, or its ``state_dict``).
+
+torch is imported lazily: only reading or writing a torch file needs it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .core import ReluNetwork
+
+
+def _names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[str, ...]:
+    if inputs is None:
+        raise InputError(f"{where}: this format does not name its inputs; pass the input names (e.g. the model's)")
+    if len(inputs) != n_in:
+        raise InputError(f"{where}: the network takes {n_in} inputs, but {len(inputs)} names were given ({list(inputs)})")
+    return tuple(inputs)
+
+
+def network_from_torch(obj: Any, *, inputs: Sequence[str] | None, source: str = "torch network") -> ReluNetwork:
+    """Convert an ``nn.Sequential`` (Linear / ReLU alternating, Linear last) or a ``state_dict``
+    of such a Sequential into a :class:`ReluNetwork`."""
+    import torch
+
+    weights: list[np.ndarray] = []
+    biases: list[np.ndarray] = []
+    if isinstance(obj, torch.nn.Module):
+        mods = list(obj.children()) if isinstance(obj, torch.nn.Sequential) else None
+        if mods is None:
+            raise InputError(f"{source}: expected an nn.Sequential of Linear/ReLU, found {type(obj).__name__}")
+        expect_linear = True
+        for k, m in enumerate(mods):
+            if isinstance(m, torch.nn.Linear) and expect_linear:
+                weights.append(m.weight.detach().double().numpy())
+                b = m.bias.detach().double().numpy() if m.bias is not None else np.zeros(m.out_features)
+                biases.append(b)
+                expect_linear = False
+            elif isinstance(m, torch.nn.ReLU) and not expect_linear:
+                expect_linear = True
+            elif isinstance(m, torch.nn.Identity):
+                continue
+            else:
+                raise InputError(
+                    f"{source}: unsupported layer {k} ({type(m).__name__}); expected Linear and ReLU alternating"
+                )
+        if expect_linear:
+            raise InputError(f"{source}: the last layer must be Linear (no ReLU on the output)")
+    elif isinstance(obj, dict):
+        keys = [k for k in obj if k.endswith(".weight")]
+        if not keys:
+            raise InputError(f"{source}: state_dict has no '*.weight' entries")
+
+        def order(key: str) -> tuple[int, ...]:
+            parts = key[: -len(".weight")].split(".")
+            try:
+                return tuple(int(p) for p in parts if p.isdigit()) or (0,)
+            except ValueError:  # pragma: no cover - isdigit guards
+                return (0,)
+
+        for key in sorted(keys, key=order):
+            prefix = key[: -len(".weight")]
+            W = obj[key]
+            b = obj.get(prefix + ".bias")
+            if W.ndim != 2:
+                raise InputError(f"{source}: '{key}' is not a matrix (only Linear layers are supported)")
+            weights.append(W.detach().double().numpy())
+            biases.append(b.detach().double().numpy() if b is not None else np.zeros(W.shape[0]))
+    else:
+        raise InputError(f"{source}: expected an nn.Sequential or a state_dict, found {type(obj).__name__}")
+    names = _names(weights[0].shape[1], inputs, source)
+    return ReluNetwork(inputs=names, weights=tuple(weights), biases=tuple(biases))
+
+
+def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
+    """Read a ``.pt``/``.pth`` file holding a state_dict (or, if it is one, a pickled Sequential).
+
+    State dicts are read with ``weights_only=True``; a pickled module needs ``weights_only=False``,
+    which runs arbitrary code from the file, so it is tried only for files that are not state dicts
+    and only after the safe read failed.
+    """
+    import torch
+
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        try:
+            obj = torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
+            raise InputError(f"{path}: not a readable torch file ({type(exc).__name__})") from None
+    if isinstance(obj, dict) and "state_dict" in obj and isinstance(obj["state_dict"], dict):
+        if inputs is None and isinstance(obj.get("inputs"), list):
+            inputs = obj["inputs"]
+        obj = obj["state_dict"]
+    return network_from_torch(obj, inputs=inputs, source=str(path))
+
+
+def network_to_torch(net: ReluNetwork) -> Any:
+    """An ``nn.Sequential`` (float64) computing exactly the same function."""
+    import torch
+
+    mods: list[Any] = []
+    for k, (W, b) in enumerate(zip(net.weights, net.biases)):
+        lin = torch.nn.Linear(W.shape[1], W.shape[0]).double()
+        with torch.no_grad():
+            lin.weight.copy_(torch.from_numpy(np.array(W)))
+            lin.bias.copy_(torch.from_numpy(np.array(b)))
+        mods.append(lin)
+        if k < len(net.weights) - 1:
+            mods.append(torch.nn.ReLU())
+    return torch.nn.Sequential(*mods)
+
+
+def save_torch(net: ReluNetwork, path: str | Path) -> None:
+    """Save ``{"state_dict": ..., "inputs": [...]}`` (readable with ``weights_only=True``)."""
+    import torch
+
+    torch.save({"state_dict": network_to_torch(net).state_dict(), "inputs": list(net.inputs)}, str(path))

@@ -1,0 +1,193 @@
+"""Training of the ReLU approximation of phi_u / u_scale (torch, CPU, seeded, deterministic).
+
+Two phases, because the certified error bound (the sup of the error) shrinks the admissible set:
+
+1. mean-squared error with Adam, to find the shape;
+2. a minimax phase minimising a high power mean of the absolute error,
+   ``(mean |e|^p)^(1/p)`` with ``p`` raised geometrically (8 -> ``p_max``), which approaches the
+   L-infinity error while keeping gradients informative, plus a last pure max-error phase on the
+   worst points of the grid.
+
+Inputs are scaled to [-1, 1] over the workspace and the target is standardised during training;
+both affine maps are folded into the first and last layers before the network is returned, so the
+saved weights act on raw model units (contract section 2).
+
+Training is reproducible bit for bit at a fixed thread count: ``torch.manual_seed``,
+``torch.use_deterministic_algorithms(True)`` and ``torch.set_num_threads(1)``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .core import ReluNetwork
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Settings of :func:`train_network` (all recorded in the network's metadata)."""
+
+    hidden: tuple[int, ...] = (5,)
+    seed: int = 0
+    grid_points: int = 24  # per input dimension, for the training grid
+    mse_steps: int = 3000
+    minimax_steps: int = 4000
+    p_max: float = 64.0
+    lr: float = 1e-2
+    eval_points: int = 41  # per dimension, for the reported sampled max error (a different grid)
+    restarts: int = 3  # independent initialisations; the best sampled max error is kept
+
+    def __post_init__(self) -> None:
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            raise InputError(f"train.hidden: expected positive layer widths, found {self.hidden}")
+        for name in ("grid_points", "eval_points", "restarts"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"train.{name}: expected a positive integer")
+        if self.mse_steps < 0 or self.minimax_steps < 0:
+            raise InputError("train: step counts must be non-negative")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    network: ReluNetwork
+    sampled_max_error: float
+    sampled_rms_error: float
+    eval_grid: int
+    seconds: float
+    history: tuple[float, ...] = field(default_factory=tuple)
+
+
+def grid(lower: np.ndarray, upper: np.ndarray, n: int) -> np.ndarray:
+    """Uniform tensor grid with ``n`` points per dimension (corners included)."""
+    axes = [np.linspace(lo, hi, n) for lo, hi in zip(lower, upper)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lower))
+
+
+def train_network(
+    target: Callable[[np.ndarray], np.ndarray],
+    inputs: Sequence[str],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    *,
+    settings: TrainSettings = TrainSettings(),
+    progress: Callable[[float], None] | None = None,
+) -> TrainResult:
+    """Train a ReLU network approximating ``target`` (numpy, rows in ``inputs`` order) on the box.
+
+    Returns the network in raw units with metadata (settings, sampled errors, box) and the sampled
+    max error on an evaluation grid distinct from the training grid.
+    """
+    import torch
+
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    if lower.shape != (len(inputs),) or upper.shape != (len(inputs),):
+        raise InputError(f"train: workspace must have {len(inputs)} bounds per side")
+    t0 = time.perf_counter()
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+
+    Xg = grid(lower, upper, settings.grid_points)
+    rng = np.random.default_rng(settings.seed)
+    Xr = rng.uniform(lower, upper, size=(min(20000, 4 * len(Xg)), len(inputs)))
+    X = np.vstack([Xg, Xr])
+    y = np.asarray(target(X), dtype=float)
+    if not np.all(np.isfinite(y)):
+        raise InputError("train: the target is not finite on the workspace")
+    centre, half = (upper + lower) / 2, (upper - lower) / 2
+    half = np.where(half > 0, half, 1.0)
+    y_mean, y_std = float(y.mean()), float(y.std()) or 1.0
+    Xt = torch.tensor((X - centre) / half, dtype=torch.float64)
+    yt = torch.tensor((y - y_mean) / y_std, dtype=torch.float64)
+
+    best: tuple[float, ReluNetwork] | None = None
+    history: list[float] = []
+    total = settings.restarts * (settings.mse_steps + settings.minimax_steps)
+    done = 0
+    for r in range(settings.restarts):
+        torch.manual_seed(settings.seed * 1000 + r)
+        sizes = [len(inputs), *settings.hidden, 1]
+        mods: list[Any] = []
+        for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+            mods.append(torch.nn.Linear(a, b).double())
+            if k < len(sizes) - 2:
+                mods.append(torch.nn.ReLU())
+        model = torch.nn.Sequential(*mods)
+        opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, settings.mse_steps))
+        for step in range(settings.mse_steps):
+            opt.zero_grad()
+            loss = torch.mean((model(Xt)[:, 0] - yt) ** 2)
+            loss.backward()
+            opt.step()
+            sched.step()
+            done += 1
+            if progress and step % 200 == 0:
+                progress(done / total)
+        opt = torch.optim.Adam(model.parameters(), lr=settings.lr / 5)
+        n_mm = settings.minimax_steps
+        for step in range(n_mm):
+            frac = step / max(1, n_mm - 1)
+            p = 8.0 * (settings.p_max / 8.0) ** min(1.0, 1.25 * frac)
+            opt.zero_grad()
+            e = torch.abs(model(Xt)[:, 0] - yt)
+            m = e.max().detach()
+            loss = m * torch.mean((e / m) ** p) ** (1.0 / p)
+            loss.backward()
+            opt.step()
+            done += 1
+            if progress and step % 200 == 0:
+                progress(done / total)
+        net = _fold(model, inputs, centre, half, y_mean, y_std)
+        err = _sampled_error(net, target, lower, upper, settings.eval_points)[0]
+        history.append(err)
+        log.info("restart %d: sampled max error %.6g", r, err)
+        if best is None or err < best[0]:
+            best = (err, net)
+    assert best is not None
+    net = best[1]
+    max_err, rms = _sampled_error(net, target, lower, upper, settings.eval_points)
+    meta = {
+        "input_lower": lower.tolist(),
+        "input_upper": upper.tolist(),
+        "training": {
+            "settings": settings.to_dict(),
+            "sampled_max_error": max_err,
+            "sampled_rms_error": rms,
+            "eval_grid_per_dim": settings.eval_points,
+            "note": "sampled errors are lower estimates of the sup; the certified bound is computed separately",
+            "torch": torch.__version__,
+        },
+    }
+    net = ReluNetwork(net.inputs, net.weights, net.biases, meta)
+    return TrainResult(net, max_err, rms, settings.eval_points, time.perf_counter() - t0, tuple(history))
+
+
+def _fold(model: Any, inputs: Sequence[str], centre: np.ndarray, half: np.ndarray, y_mean: float, y_std: float) -> ReluNetwork:
+    """Fold the input scaling x_n = (x - centre)/half and output y = y_mean + y_std * out."""
+    lins = [m for m in model if hasattr(m, "weight")]
+    Ws = [m.weight.detach().numpy().astype(float).copy() for m in lins]
+    bs = [m.bias.detach().numpy().astype(float).copy() for m in lins]
+    W0 = Ws[0] / half[None, :]
+    b0 = bs[0] - W0 @ centre
+    Ws[0], bs[0] = W0, b0
+    Ws[-1] = Ws[-1] * y_std
+    bs[-1] = bs[-1] * y_std + y_mean
+    return ReluNetwork(tuple(inputs), tuple(Ws), tuple(bs))
+
+
+def _sampled_error(net: ReluNetwork, target: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray, n: int) -> tuple[float, float]:
+    X = grid(lower, upper, n)
+    e = net.forward(X) - np.asarray(target(X), dtype=float)
+    return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e**2)))
