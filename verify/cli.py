@@ -179,6 +179,45 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_level(args: argparse.Namespace) -> int:
+    from .errors import InputError
+    from .level import LevelProblem, level_miqp, level_qp
+
+    path = Path(args.problem)
+    if not path.is_file():
+        raise InputError(f"{path}: no such problem file")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    problem = LevelProblem.from_dict(data, source=str(path))
+    methods = ["qp", "miqp"] if args.method == "both" else [args.method]
+    results = {}
+    for m in methods:
+        results[m] = (level_qp if m == "qp" else level_miqp)(problem)
+    main_res = results[methods[0]]
+    out: dict[str, Any] = main_res.to_dict()
+    out["tightened_bound"] = problem.bound
+    if len(methods) == 2:
+        a, b = results["qp"].level, results["miqp"].level
+        out["methods"] = {m: r.to_dict() for m, r in results.items()}
+        out["agreement_rel"] = abs(a - b) / max(abs(a), abs(b), 1e-300)
+    if args.json:
+        _emit(out)
+    else:
+        act = main_res.active
+        where = (f"network bound ({'+' if act.get('sign', 1) > 0 else '-'}{problem.bound:.6g})"
+                 if act.get("kind") == "network"
+                 else f"workspace face {act.get('input')} = {act.get('value')}")
+        for m, r in results.items():
+            print(f"level ({m}): {r.level:.10g}  active piece: {where if r is main_res else r.active.get('kind')}  "
+                  f"witness z* = [{', '.join(f'{x:.6g}' for x in r.witness)}]  ({r.seconds:.3f} s)")
+        if len(methods) == 2:
+            print(f"relative difference qp vs miqp: {out['agreement_rel']:.2e}")
+        print("note: floating-point optimum, not a certificate (see `verify certify`)")
+    return EXIT_OK
+
+
 def _not_yet(issue: str) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"verify {args.command}: not implemented yet ({issue}); nothing was computed\n")
@@ -214,8 +253,14 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_train)
 
+    lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
+    lv.add_argument("problem", help="problem JSON file")
+    lv.add_argument("--method", choices=["qp", "miqp", "both"], default="qp",
+                    help="per-region QPs, branch-and-bound MIQP over the big-M encoding, or both (cross-check)")
+    lv.add_argument("--json", action="store_true")
+    lv.set_defaults(func=cmd_level)
+
     for name, issue, helptext in (
-        ("level", "issue 3", "the largest certified level for a problem file"),
         ("certify", "issues 3-4", "Procedure 1 plus the second pass; writes a certificate"),
         ("check", "issue 4", "the independent certificate checker"),
         ("audit", "issue 6", "audit of a trained network"),
