@@ -1,0 +1,46 @@
+"""Flat-system models: the expression grammar, its evaluators, model files and :class:`FlatModel`.
+
+Modules: :mod:`~verify.model.expr` (grammar, tree, printing, differentiation),
+:mod:`~verify.model.interval` (pure interval functions on ``arb``), :mod:`~verify.model.evaluate`
+(numpy / interval / torch evaluators), :mod:`~verify.model.spec` (model-file schema),
+:mod:`~verify.model.domain` (proof that phi_u is defined on a box), :mod:`~verify.model.model`
+(:class:`FlatModel`, :func:`load_model`).
+"""
+
+from .domain import check_defined_on, check_expr_defined_on
+from .evaluate import ExprDomainError, eval_interval, eval_numpy, eval_torch
+from .expr import Expr, diff, free_vars, parse, substitute, to_string
+from .interval import Interval
+from .model import (
+    FlatModel,
+    brunovsky,
+    flatness_residual,
+    load_model,
+    shipped_models,
+    validate_model,
+)
+from .spec import ModelSpec, build_spec
+
+__all__ = [
+    "Expr",
+    "ExprDomainError",
+    "FlatModel",
+    "Interval",
+    "ModelSpec",
+    "brunovsky",
+    "build_spec",
+    "check_defined_on",
+    "check_expr_defined_on",
+    "diff",
+    "eval_interval",
+    "eval_numpy",
+    "eval_torch",
+    "flatness_residual",
+    "free_vars",
+    "load_model",
+    "parse",
+    "shipped_models",
+    "substitute",
+    "to_string",
+    "validate_model",
+]

@@ -1,0 +1,674 @@
+"""The expression grammar of model files, its immutable tree, printing and symbolic calculus.
+
+Grammar
+-------
+An expression is a string parsed with Python's :mod:`ast` and accepted only if every node is in
+this whitelist::
+
+    expr   := number | name | expr OP expr | "-" expr | expr "**" k | FUNC "(" expr ")" | "(" expr ")"
+    OP     := "+" | "-" | "*" | "/"
+    k      := a non-negative integer literal (``x**2``; ``x**-1``, ``x**0.5``, ``x**y`` are rejected)
+    FUNC   := sin | cos | tan | asin | acos | atan | sqrt | exp | log | sec      (sec(x) = 1/cos(x))
+    number := decimal literal: 12, 0.3, .5, 2.5e5, 1E-3   (no sign, no underscores, no hex, no j)
+
+Precedence and associativity are Python's (``-x**2`` is ``-(x**2)``, ``a - b - c`` is
+``(a - b) - c``). Numbers are kept **exact**: the literal ``0.3`` is the rational 3/10 (read from
+the source text, never through a binary float). Names are ASCII identifiers that the caller
+declares (parameters, definitions, variables); an undeclared name is an error.
+
+The tree
+--------
+Frozen dataclasses: :class:`Num` (a non-negative terminating decimal), :class:`Var`,
+:class:`Neg`, :class:`Add`, :class:`Sub`, :class:`Mul`, :class:`Div`, :class:`Pow` (integer
+exponent) and :class:`Call`. :func:`to_string` prints a tree back in the grammar with the minimal
+parentheses such that ``parse(to_string(e)) == e`` (structural equality). Rationals that are not
+terminating decimals are represented as ``Div(Num(p), Num(q))`` (see :func:`num`).
+
+Calculus
+--------
+:func:`diff` differentiates symbolically; the smart constructors (:func:`add`, :func:`mul`, ...)
+fold 0 and 1 and combine numeric constants (a quotient that is not a terminating decimal stays
+``Div(Num(p), Num(q))``). Folding ``0*e`` to ``0`` drops ``e`` and hence its domain restrictions: a
+derivative is defined wherever the expression it came from is.
+"""
+
+from __future__ import annotations
+
+import ast
+import keyword
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+
+from ..errors import InputError
+
+#: Functions of the grammar (one argument each).
+FUNCTIONS: tuple[str, ...] = ("sin", "cos", "tan", "asin", "acos", "atan", "sqrt", "exp", "log", "sec")
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_MAX_LITERAL = Fraction(10) ** 300  # beyond this a double overflows in the numpy evaluator
+_DECIMAL = re.compile(r"^(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
+
+
+def _is_terminating(v: Fraction) -> bool:
+    """True when v has a finite decimal expansion (denominator 2^a 5^b)."""
+    d = v.denominator
+    for p in (2, 5):
+        while d % p == 0:
+            d //= p
+    return d == 1
+
+
+# --------------------------------------------------------------------------------------------
+# Tree
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Num:
+    """A non-negative terminating decimal constant (negative constants are ``Neg(Num(..))``)."""
+
+    value: Fraction
+
+    def __post_init__(self) -> None:
+        v = Fraction(self.value)
+        object.__setattr__(self, "value", v)
+        if v < 0 or not _is_terminating(v):
+            raise ValueError(f"Num holds non-negative terminating decimals only, got {v}")
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Var:
+    """A named variable (or, before substitution, a parameter or definition name)."""
+
+    name: str
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class Neg:
+    """Unary minus."""
+
+    arg: Expr
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Add:
+    left: Expr
+    right: Expr
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Sub:
+    left: Expr
+    right: Expr
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Mul:
+    left: Expr
+    right: Expr
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Div:
+    left: Expr
+    right: Expr
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Pow:
+    """``base ** exponent`` with a non-negative integer exponent."""
+
+    base: Expr
+    exponent: int
+
+    def __post_init__(self) -> None:
+        if isinstance(self.exponent, bool) or not isinstance(self.exponent, int) or self.exponent < 0:
+            raise ValueError(f"Pow exponent must be a non-negative int, got {self.exponent!r}")
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+@dataclass(frozen=True)
+class Call:
+    """``func(arg)`` with ``func`` one of :data:`FUNCTIONS`."""
+
+    func: str
+    arg: Expr
+
+    def __post_init__(self) -> None:
+        if self.func not in FUNCTIONS:
+            raise ValueError(f"unknown function {self.func!r}")
+
+    def __str__(self) -> str:
+        return to_string(self)
+
+
+Expr = Num | Var | Neg | Add | Sub | Mul | Div | Pow | Call
+Binary = (Add, Sub, Mul, Div)
+_OP_SYMBOL = {Add: "+", Sub: "-", Mul: "*", Div: "/"}
+
+ZERO = Num(Fraction(0))
+ONE = Num(Fraction(1))
+
+
+def num(value: Fraction | int | str) -> Expr:
+    """The expression of an exact rational: ``Num``, ``Neg(Num)``, or ``Div(Num, Num)`` when the
+    value is not a terminating decimal."""
+    v = Fraction(value)
+    mag = abs(v)
+    e: Expr = Num(mag) if _is_terminating(mag) else Div(Num(Fraction(mag.numerator)), Num(Fraction(mag.denominator)))
+    return Neg(e) if v < 0 else e
+
+
+def decimal_string(v: Fraction) -> str:
+    """Exact decimal spelling of a terminating decimal (``Fraction(3, 10)`` -> ``"0.3"``)."""
+    if not _is_terminating(abs(v)):
+        raise ValueError(f"{v} is not a terminating decimal")
+    sign = "-" if v < 0 else ""
+    v = abs(v)
+    k = 0
+    while (v * 10**k).denominator != 1:
+        k += 1
+    digits = str((v * 10**k).numerator)
+    if k == 0:
+        return sign + digits
+    digits = digits.rjust(k + 1, "0")
+    return f"{sign}{digits[:-k]}.{digits[-k:]}"
+
+
+def exact_string(v: Fraction) -> str:
+    """Decimal spelling if terminating, else ``"p/q"`` (the contract's exact-ratio form)."""
+    return decimal_string(v) if _is_terminating(abs(v)) else f"{v.numerator}/{v.denominator}"
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing
+# --------------------------------------------------------------------------------------------
+_OP_TOKENS: dict[type, str] = {
+    ast.Mod: "%", ast.FloorDiv: "//", ast.MatMult: "@", ast.BitXor: "^", ast.BitAnd: "&",
+    ast.BitOr: "|", ast.LShift: "<<", ast.RShift: ">>", ast.UAdd: "+", ast.Not: "not", ast.Invert: "~",
+}
+
+
+def is_valid_name(name: str) -> bool:
+    """An ASCII identifier that is neither a Python keyword nor a grammar function."""
+    return bool(_NAME.match(name)) and not keyword.iskeyword(name) and name not in FUNCTIONS
+
+
+def parse(text: str, names: Iterable[str], *, where: str = "expression") -> Expr:
+    """Parse ``text`` in the grammar of this module.
+
+    Parameters
+    ----------
+    text
+        The expression string.
+    names
+        The names the expression may use (parameters, definitions, variables).
+    where
+        Prefix of error messages: the file and field, e.g. ``"models/quad1d/model.toml: maps.phi_u"``.
+
+    Returns
+    -------
+    Expr
+        The tree (definitions and parameters are *not* substituted; see :func:`substitute`).
+
+    Raises
+    ------
+    InputError
+        On a syntax error, a construct outside the grammar, or an undeclared name; the message names
+        ``where`` and the offending token.
+    """
+    if not isinstance(text, str):
+        raise InputError(f"{where}: expected an expression string, found {type(text).__name__} {text!r}")
+    allowed = frozenset(names)
+    src = text.strip()
+    if not src:
+        raise InputError(f"{where}: empty expression")
+    try:
+        tree = ast.parse(src, mode="eval")
+    except SyntaxError as exc:
+        raise InputError(f"{where}: cannot parse {text!r}: {exc.msg}") from None
+
+    def seg(node: ast.AST) -> str:
+        s = ast.get_source_segment(src, node)
+        return s if s is not None else type(node).__name__
+
+    def bad(node: ast.AST, what: str, token: str | None = None) -> InputError:
+        return InputError(
+            f"{where}: {what} '{seg(node) if token is None else token}' is not allowed in {text!r} "
+            f"(allowed: decimal numbers, declared names, + - * /, unary -, ** k, {', '.join(FUNCTIONS)})"
+        )
+
+    def conv(node: ast.AST) -> Expr:
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise bad(node, "constant")
+            s = seg(node)
+            if not _DECIMAL.match(s):
+                raise bad(node, "numeric literal")
+            value = Fraction(s)
+            if value > _MAX_LITERAL:
+                raise InputError(f"{where}: numeric literal '{s}' is too large")
+            return Num(value)
+        if isinstance(node, ast.Name):
+            if node.id not in allowed:
+                if node.id in FUNCTIONS:
+                    raise InputError(f"{where}: function '{node.id}' used without an argument in {text!r}")
+                raise InputError(f"{where}: unknown name '{node.id}' in {text!r}")
+            return Var(node.id)
+        if isinstance(node, ast.UnaryOp):
+            if not isinstance(node.op, ast.USub):
+                raise bad(node, "unary operator", _OP_TOKENS.get(type(node.op), type(node.op).__name__))
+            return Neg(conv(node.operand))
+        if isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.Pow):
+                k = node.right
+                if (
+                    not isinstance(k, ast.Constant)
+                    or isinstance(k.value, bool)
+                    or not isinstance(k.value, int)
+                    or not re.fullmatch(r"[0-9]+", seg(k))
+                ):
+                    raise InputError(
+                        f"{where}: exponent must be a non-negative integer literal, found '{seg(k)}' in {text!r}"
+                    )
+                return Pow(conv(node.left), int(seg(k)))
+            ops: dict[type, Callable[[Expr, Expr], Expr]] = {ast.Add: Add, ast.Sub: Sub, ast.Mult: Mul, ast.Div: Div}
+            for op_type, cls in ops.items():
+                if isinstance(node.op, op_type):
+                    return cls(conv(node.left), conv(node.right))
+            raise bad(node, "operator", _OP_TOKENS.get(type(node.op), type(node.op).__name__))
+        if isinstance(node, ast.Call):
+            func = node.func
+            if not isinstance(func, ast.Name) or func.id not in FUNCTIONS:
+                raise bad(func, "function")
+            if node.keywords or len(node.args) != 1 or isinstance(node.args[0], ast.Starred):
+                raise InputError(f"{where}: {func.id} takes exactly one argument, found '{seg(node)}' in {text!r}")
+            return Call(func.id, conv(node.args[0]))
+        raise bad(node, f"construct ({type(node).__name__})")
+
+    return conv(tree.body)
+
+
+# --------------------------------------------------------------------------------------------
+# Printing
+# --------------------------------------------------------------------------------------------
+_PREC = {Add: 1, Sub: 1, Mul: 2, Div: 2, Neg: 3, Pow: 4}
+_ATOM = 5
+
+
+def _prec(e: Expr) -> int:
+    return _PREC.get(type(e), _ATOM)
+
+
+def to_string(e: Expr) -> str:
+    """Print ``e`` in the grammar, with the parentheses needed for ``parse(to_string(e)) == e``."""
+    if isinstance(e, Num):
+        return decimal_string(e.value)
+    if isinstance(e, Var):
+        return e.name
+    if isinstance(e, Call):
+        return f"{e.func}({to_string(e.arg)})"
+    if isinstance(e, Neg):
+        inner = to_string(e.arg)
+        # Operand of unary minus: anything binding at least as tightly (Neg, Pow, atoms).
+        return "-" + (inner if _prec(e.arg) >= _PREC[Neg] else f"({inner})")
+    if isinstance(e, Pow):
+        inner = to_string(e.base)
+        return (inner if _prec(e.base) == _ATOM else f"({inner})") + f"**{e.exponent}"
+    if isinstance(e, Binary):
+        p = _PREC[type(e)]
+        left, right = to_string(e.left), to_string(e.right)
+        if _prec(e.left) < p:
+            left = f"({left})"
+        if _prec(e.right) <= p:  # left-associative operators: equal precedence on the right needs ()
+            right = f"({right})"
+        return f"{left} {_OP_SYMBOL[type(e)]} {right}"
+    raise TypeError(f"not an expression: {e!r}")
+
+
+def short(e: Expr, limit: int = 100) -> str:
+    """:func:`to_string`, truncated for error messages."""
+    s = to_string(e)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+# --------------------------------------------------------------------------------------------
+# Structure
+# --------------------------------------------------------------------------------------------
+def children(e: Expr) -> tuple[Expr, ...]:
+    if isinstance(e, Binary):
+        return (e.left, e.right)
+    if isinstance(e, (Neg, Call)):
+        return (e.arg,)
+    if isinstance(e, Pow):
+        return (e.base,)
+    return ()
+
+
+def free_vars(e: Expr) -> frozenset[str]:
+    """Names of all :class:`Var` nodes in ``e``."""
+    out: set[str] = set()
+    seen: set[int] = set()
+    stack = [e]
+    while stack:
+        x = stack.pop()
+        if id(x) in seen:
+            continue
+        seen.add(id(x))
+        if isinstance(x, Var):
+            out.add(x.name)
+        stack.extend(children(x))
+    return frozenset(out)
+
+
+def substitute(e: Expr, mapping: Mapping[str, Expr]) -> Expr:
+    """Replace every ``Var(name)`` with ``name`` in ``mapping`` by ``mapping[name]`` (simultaneously,
+    not recursively). Unchanged subtrees are returned as the same objects, and replacements are
+    shared, not copied, so evaluators that memoise by node identity evaluate them once."""
+    memo: dict[int, Expr] = {}
+
+    def go(x: Expr) -> Expr:
+        key = id(x)
+        if key in memo:
+            return memo[key]
+        out: Expr
+        if isinstance(x, Var):
+            out = mapping.get(x.name, x)
+        elif isinstance(x, Num):
+            out = x
+        elif isinstance(x, Binary):
+            a, b = go(x.left), go(x.right)
+            out = x if (a is x.left and b is x.right) else type(x)(a, b)
+        elif isinstance(x, Neg):
+            a = go(x.arg)
+            out = x if a is x.arg else Neg(a)
+        elif isinstance(x, Pow):
+            a = go(x.base)
+            out = x if a is x.base else Pow(a, x.exponent)
+        elif isinstance(x, Call):
+            a = go(x.arg)
+            out = x if a is x.arg else Call(x.func, a)
+        else:
+            raise TypeError(f"not an expression: {x!r}")
+        memo[key] = out
+        return out
+
+    return go(e)
+
+
+def inline_definitions(definitions: Mapping[str, Expr], *, where: str = "definitions") -> dict[str, Expr]:
+    """Expand definitions that refer to other definitions; reject cycles.
+
+    Returns a mapping from each definition name to its expression free of definition names.
+
+    Raises
+    ------
+    InputError
+        If a definition refers to itself, directly or through others (the message shows the cycle).
+    """
+    done: dict[str, Expr] = {}
+    state: dict[str, int] = {}  # 1 = in progress, 2 = done
+
+    def visit(name: str, path: list[str]) -> Expr:
+        if state.get(name) == 2:
+            return done[name]
+        if state.get(name) == 1:
+            cycle = path[path.index(name):] + [name]
+            raise InputError(f"{where}: cyclic definitions {' -> '.join(cycle)}")
+        state[name] = 1
+        body = definitions[name]
+        deps = sorted(free_vars(body) & definitions.keys())
+        sub = {d: visit(d, path + [name]) for d in deps}
+        done[name] = substitute(body, sub) if sub else body
+        state[name] = 2
+        return done[name]
+
+    for name in definitions:
+        visit(name, [])
+    return done
+
+
+# --------------------------------------------------------------------------------------------
+# Smart constructors (light simplification)
+# --------------------------------------------------------------------------------------------
+def _const(e: Expr) -> Fraction | None:
+    """The value of a numeric constant written as ``Num`` or ``Neg(Num)``, else None."""
+    if isinstance(e, Num):
+        return e.value
+    if isinstance(e, Neg) and isinstance(e.arg, Num):
+        return -e.arg.value
+    return None
+
+
+def is_zero(e: Expr) -> bool:
+    return _const(e) == 0
+
+
+def is_one(e: Expr) -> bool:
+    return _const(e) == 1
+
+
+def neg(a: Expr) -> Expr:
+    if is_zero(a):
+        return ZERO
+    if isinstance(a, Neg):
+        return a.arg
+    return Neg(a)
+
+
+def add(a: Expr, b: Expr) -> Expr:
+    ca, cb = _const(a), _const(b)
+    if ca is not None and cb is not None:
+        return num(ca + cb)
+    if ca == 0:
+        return b
+    if cb == 0:
+        return a
+    if isinstance(b, Neg):
+        return Sub(a, b.arg)
+    return Add(a, b)
+
+
+def sub(a: Expr, b: Expr) -> Expr:
+    ca, cb = _const(a), _const(b)
+    if ca is not None and cb is not None:
+        return num(ca - cb)
+    if cb == 0:
+        return a
+    if ca == 0:
+        return neg(b)
+    if isinstance(b, Neg):
+        return Add(a, b.arg)
+    return Sub(a, b)
+
+
+def mul(a: Expr, b: Expr) -> Expr:
+    ca, cb = _const(a), _const(b)
+    if ca is not None and cb is not None:
+        return num(ca * cb)
+    if ca == 0 or cb == 0:
+        return ZERO
+    if ca == 1:
+        return b
+    if cb == 1:
+        return a
+    if ca == -1:
+        return neg(b)
+    if cb == -1:
+        return neg(a)
+    if isinstance(a, Neg):
+        return neg(mul(a.arg, b))
+    if isinstance(b, Neg):
+        return neg(mul(a, b.arg))
+    return Mul(a, b)
+
+
+def div(a: Expr, b: Expr) -> Expr:
+    ca, cb = _const(a), _const(b)
+    if ca is not None and cb is not None and cb != 0:
+        return num(ca / cb)  # Div(Num(p), Num(q)) again when not a terminating decimal
+    if is_zero(a) and cb != 0:
+        return ZERO
+    if cb == 1:
+        return a
+    if cb == -1:
+        return neg(a)
+    if isinstance(a, Neg):
+        return neg(div(a.arg, b))
+    return Div(a, b)
+
+
+def power(a: Expr, k: int) -> Expr:
+    if k == 0:
+        return ONE
+    if k == 1:
+        return a
+    ca = _const(a)
+    if ca is not None:
+        return num(ca**k)
+    return Pow(a, k)
+
+
+def call(func: str, a: Expr) -> Expr:
+    return Call(func, a)
+
+
+# --------------------------------------------------------------------------------------------
+# Differentiation
+# --------------------------------------------------------------------------------------------
+def diff(e: Expr, var: str) -> Expr:
+    """Symbolic derivative of ``e`` with respect to the variable ``var``.
+
+    Rules: sum, product and quotient rules; ``(a**k)' = k a**(k-1) a'``;
+    ``sin' = cos``, ``cos' = -sin``, ``tan' = sec**2``, ``asin' = 1/sqrt(1 - a**2)``,
+    ``acos' = -1/sqrt(1 - a**2)``, ``atan' = 1/(1 + a**2)``, ``sqrt' = 1/(2 sqrt)``,
+    ``exp' = exp``, ``log' = 1/a``, ``sec' = sec tan``; each times the inner derivative.
+    """
+    memo: dict[int, Expr] = {}
+
+    def d(x: Expr) -> Expr:
+        key = id(x)
+        if key in memo:
+            return memo[key]
+        out: Expr
+        if isinstance(x, Num):
+            out = ZERO
+        elif isinstance(x, Var):
+            out = ONE if x.name == var else ZERO
+        elif isinstance(x, Neg):
+            out = neg(d(x.arg))
+        elif isinstance(x, Add):
+            out = add(d(x.left), d(x.right))
+        elif isinstance(x, Sub):
+            out = sub(d(x.left), d(x.right))
+        elif isinstance(x, Mul):
+            out = add(mul(d(x.left), x.right), mul(x.left, d(x.right)))
+        elif isinstance(x, Div):
+            da, db = d(x.left), d(x.right)
+            if is_zero(db):
+                out = div(da, x.right)
+            else:
+                out = div(sub(mul(da, x.right), mul(x.left, db)), power(x.right, 2))
+        elif isinstance(x, Pow):
+            db = d(x.base)
+            if x.exponent == 0 or is_zero(db):
+                out = ZERO
+            else:
+                out = mul(mul(num(x.exponent), power(x.base, x.exponent - 1)), db)
+        elif isinstance(x, Call):
+            da = d(x.arg)
+            if is_zero(da):
+                out = ZERO
+            else:
+                out = mul(_outer_derivative(x), da)
+        else:
+            raise TypeError(f"not an expression: {x!r}")
+        memo[key] = out
+        return out
+
+    return d(e)
+
+
+def _outer_derivative(c: Call) -> Expr:
+    a = c.arg
+    f = c.func
+    if f == "sin":
+        return Call("cos", a)
+    if f == "cos":
+        return neg(Call("sin", a))
+    if f == "tan":
+        return power(Call("sec", a), 2)
+    if f == "asin":
+        return div(ONE, Call("sqrt", sub(ONE, power(a, 2))))
+    if f == "acos":
+        return neg(div(ONE, Call("sqrt", sub(ONE, power(a, 2)))))
+    if f == "atan":
+        return div(ONE, add(ONE, power(a, 2)))
+    if f == "sqrt":
+        return div(ONE, mul(num(2), c))
+    if f == "exp":
+        return c
+    if f == "log":
+        return div(ONE, a)
+    if f == "sec":
+        return mul(c, Call("tan", a))
+    raise ValueError(f"unknown function {f!r}")  # pragma: no cover - Call validates func
+
+
+# --------------------------------------------------------------------------------------------
+# Exact rational evaluation
+# --------------------------------------------------------------------------------------------
+class NotRationalError(InputError):
+    """The expression calls a transcendental function (or divides by zero): no exact rational value."""
+
+
+def eval_exact(e: Expr, env: Mapping[str, Fraction] | None = None) -> Fraction:
+    """Exact value of a rational expression (no function calls) at exact variable values."""
+    env = env or {}
+    if isinstance(e, Num):
+        return e.value
+    if isinstance(e, Var):
+        if e.name not in env:
+            raise NotRationalError(f"no exact value for '{e.name}'")
+        return Fraction(env[e.name])
+    if isinstance(e, Neg):
+        return -eval_exact(e.arg, env)
+    if isinstance(e, Add):
+        return eval_exact(e.left, env) + eval_exact(e.right, env)
+    if isinstance(e, Sub):
+        return eval_exact(e.left, env) - eval_exact(e.right, env)
+    if isinstance(e, Mul):
+        return eval_exact(e.left, env) * eval_exact(e.right, env)
+    if isinstance(e, Div):
+        den = eval_exact(e.right, env)
+        if den == 0:
+            raise NotRationalError(f"division by zero in '{short(e)}'")
+        return eval_exact(e.left, env) / den
+    if isinstance(e, Pow):
+        return eval_exact(e.base, env) ** e.exponent
+    if isinstance(e, Call):
+        raise NotRationalError(f"'{e.func}' has no exact rational value in '{short(e)}'")
+    raise TypeError(f"not an expression: {e!r}")

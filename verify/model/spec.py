@@ -1,0 +1,509 @@
+"""The model-file schema (``models/<name>/model.toml``): reading and validation.
+
+Schema
+------
+TOML is read with ``parse_float=Decimal``, so an unquoted TOML float means the decimal it spells;
+the shipped files quote every number anyway. An *exact number* below is a decimal string
+(``"0.3"``, ``"-2.5e5"``), a ratio string ``"p/q"``, a TOML integer, or a TOML float read exactly;
+never a binary float (``from_dict`` rejects Python floats). Unknown keys are errors (typos are not
+swallowed). Expressions use the grammar of :mod:`verify.model.expr`.
+
+Top-level keys:
+
+============================  ======================================================================
+``name``                      system name (string, required)
+``description``               free text (optional)
+``states``                    state names, e.g. ``["x1", "x2", "x3"]`` (required; n = their number)
+``flat``                      flat coordinates, exactly ``["z1", ..., "zn"]`` (required); the flat
+                              input (the chain's input, z_n' = v) is always named ``v``
+``input``                     name of the physical input (optional, default ``"u"``)
+``u_bar``                     input bound \\|u\\| <= u_bar in model units (exact number > 0, required)
+``u_scale``                   model units per network output unit: the network approximates
+                              phi_u / u_scale (exact number > 0, default ``"1"``)
+``u_e``                       equilibrium input, an exact *rational* expression of the parameters
+                              (e.g. ``"d1*l0/d2"``) or exact number (default ``"0"``); checked at
+                              load: phi_u(0, 0) = u_e and f(x_e) + g(x_e) u_e = 0, x_e = phi_x(0)
+``network_inputs``            network input names in order: a subset of z1..zn in increasing order,
+                              then ``v`` (required). Coordinates phi_u does not depend on may be
+                              omitted; loading fails if phi_u uses a coordinate that is not listed
+``network``                   default network file, relative to the model folder (default
+                              ``"network.json"``; it need not exist yet)
+``[parameters]``              name = exact number
+``[definitions]``             name = expression (over parameters, other definitions and any of the
+                              state/flat variables and ``v``); inlined where used; cycles rejected
+``[dynamics]``                ``f`` = list of n expressions of the states, ``g`` = list of n
+                              expressions of the states: x' = f(x) + g(x) u
+``[maps]``                    ``phi_x`` = n expressions of z (x = phi_x(z)); ``phi_x_inv`` = n
+                              expressions of x (z = phi_x_inv(x)); ``phi_u`` = one expression of z
+                              and v (u = phi_u(z, v))
+``[workspace]``               default workspace box over the network inputs: ``name = [lo, hi]``
+                              (exact numbers, lo <= hi, containing 0), one entry per network input
+``[configs.NAME]``            named configuration: ``description``, ``network`` (file name) and
+                              ``workspace`` (table as above); omitted keys fall back to the defaults
+``[gains.NAME]``              gain presets, kept verbatim (exposed as ``FlatModel.gain_presets``;
+                              numbers arrive as ``int``/``Decimal``). A ``gains.toml`` beside
+                              ``model.toml`` may hold more ``[gains.NAME]`` tables (its other keys
+                              belong to :mod:`verify.gains` and are not read here)
+============================  ======================================================================
+
+The Brunovsky pair (A, B) of z' = Az + Bv is implied by n and not stored.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+from ..errors import DimensionError, IllPosedError, InputError
+from .expr import (
+    FUNCTIONS,
+    Expr,
+    NotRationalError,
+    eval_exact,
+    exact_string,
+    free_vars,
+    inline_definitions,
+    is_valid_name,
+    num,
+    parse,
+    substitute,
+)
+
+logger = logging.getLogger(__name__)
+
+FLAT_INPUT = "v"
+
+_TOP_KEYS = (
+    "name", "description", "states", "flat", "input", "u_bar", "u_scale", "u_e", "network_inputs",
+    "network", "parameters", "definitions", "dynamics", "maps", "workspace", "configs", "gains",
+)
+_DYNAMICS_KEYS = ("f", "g")
+_MAPS_KEYS = ("phi_x", "phi_x_inv", "phi_u")
+_CONFIG_KEYS = ("description", "network", "workspace")
+_EXACT = re.compile(r"^[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
+_RATIO = re.compile(r"^[+-]?[0-9]+/[0-9]+$")
+
+
+# --------------------------------------------------------------------------------------------
+# Reading helpers (every error names source and field)
+# --------------------------------------------------------------------------------------------
+def read_toml(path: Path, source: str) -> dict[str, Any]:
+    """Read a TOML file with exact decimals (``parse_float=Decimal``)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{source}: file not found") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{source}: not UTF-8 text ({exc.reason})") from None
+    try:
+        return tomllib.loads(text, parse_float=Decimal)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: invalid TOML: {exc}") from None
+
+
+def exact_number(value: Any, where: str) -> Fraction:
+    """An exact number from a decimal/ratio string, an int or a Decimal; never a binary float."""
+    if isinstance(value, bool):
+        raise InputError(f"{where}: expected a decimal string, found bool {value!r}")
+    if isinstance(value, int):
+        return Fraction(value)
+    if isinstance(value, Decimal):
+        if not value.is_finite():
+            raise InputError(f"{where}: expected a finite decimal, found {value}")
+        return Fraction(value)
+    if isinstance(value, float):
+        raise InputError(
+            f"{where}: expected a decimal string, found the binary float {value!r} (write it as a string, e.g. \"{value!r}\")"
+        )
+    if isinstance(value, str):
+        s = value.strip()
+        if _EXACT.match(s):
+            try:
+                return Fraction(Decimal(s))
+            except InvalidOperation:  # pragma: no cover - the regex admits only valid decimals
+                pass
+        if _RATIO.match(s):
+            p, q = s.split("/")
+            if int(q) == 0:
+                raise InputError(f"{where}: zero denominator in {value!r}")
+            return Fraction(int(p), int(q))
+        raise InputError(f"{where}: expected a decimal string (e.g. \"0.3\", \"2.5e5\") or \"p/q\", found {value!r}")
+    raise InputError(f"{where}: expected a decimal string, found {type(value).__name__} {value!r}")
+
+
+def _table(raw: Mapping[str, Any], key: str, source: str, *, required: bool = True) -> Mapping[str, Any]:
+    if key not in raw:
+        if required:
+            raise InputError(f"{source}: missing table '{key}'")
+        return {}
+    val = raw[key]
+    if not isinstance(val, Mapping):
+        raise InputError(f"{source}: {key}: expected a table, found {type(val).__name__}")
+    return val
+
+
+def _check_keys(raw: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+    for k in raw:
+        if k not in allowed:
+            raise InputError(f"{where}: unknown key '{k}' (expected one of: {', '.join(allowed)})")
+
+
+def _string(raw: Mapping[str, Any], key: str, where: str, default: str | None = None) -> str:
+    if key not in raw:
+        if default is None:
+            raise InputError(f"{where}: missing key '{key}'")
+        return default
+    val = raw[key]
+    if not isinstance(val, str):
+        raise InputError(f"{where}: expected a string, found {type(val).__name__} {val!r}")
+    return val
+
+
+def _string_list(val: Any, where: str) -> tuple[str, ...]:
+    if not isinstance(val, (list, tuple)) or not all(isinstance(s, str) for s in val):
+        raise InputError(f"{where}: expected a list of strings, found {val!r}")
+    return tuple(val)
+
+
+def _expr_list(val: Any, n: int, where: str, what: str) -> tuple[str, ...]:
+    if not isinstance(val, (list, tuple)):
+        raise InputError(f"{where}: expected a list of {n} expression strings, found {type(val).__name__}")
+    if len(val) != n:
+        raise DimensionError(f"{where}: expected {n} expressions ({what}), found {len(val)}")
+    for k, s in enumerate(val):
+        if not isinstance(s, str):
+            raise InputError(f"{where}[{k}]: expected an expression string, found {type(s).__name__} {s!r}")
+    return tuple(val)
+
+
+# --------------------------------------------------------------------------------------------
+# The validated specification
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModelSpec:
+    """A validated model definition: the text as written plus the expanded expression trees.
+
+    Expanded expressions have every definition inlined and every parameter replaced by its exact
+    value, so they mention only variables (states, or flat coordinates and ``v``).
+    """
+
+    source: str
+    name: str
+    description: str
+    parameters: Mapping[str, Fraction]
+    definitions: Mapping[str, str]
+    states: tuple[str, ...]
+    flat: tuple[str, ...]
+    input_name: str
+    u_bar: Fraction
+    u_scale: Fraction
+    u_e: Fraction
+    u_e_text: str
+    network_inputs: tuple[str, ...]
+    f_text: tuple[str, ...]
+    g_text: tuple[str, ...]
+    phi_x_text: tuple[str, ...]
+    phi_x_inv_text: tuple[str, ...]
+    phi_u_text: str
+    workspace_lower: tuple[Fraction, ...]
+    workspace_upper: tuple[Fraction, ...]
+    workspace_field: str
+    network: str
+    config: str | None
+    config_names: tuple[str, ...]
+    gains: Mapping[str, Any]
+    # expanded trees
+    f: tuple[Expr, ...]
+    g: tuple[Expr, ...]
+    phi_x: tuple[Expr, ...]
+    phi_x_inv: tuple[Expr, ...]
+    phi_u: Expr
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The definition in the schema above (selected configuration resolved, no ``configs``,
+        no ``gains``), every number an exact string."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "states": list(self.states),
+            "flat": list(self.flat),
+            "input": self.input_name,
+            "u_bar": exact_string(self.u_bar),
+            "u_scale": exact_string(self.u_scale),
+            "u_e": self.u_e_text,
+            "network_inputs": list(self.network_inputs),
+            "network": self.network,
+            "parameters": {k: exact_string(v) for k, v in self.parameters.items()},
+            "definitions": dict(self.definitions),
+            "dynamics": {"f": list(self.f_text), "g": list(self.g_text)},
+            "maps": {"phi_x": list(self.phi_x_text), "phi_x_inv": list(self.phi_x_inv_text), "phi_u": self.phi_u_text},
+            "workspace": {
+                name: [exact_string(lo), exact_string(hi)]
+                for name, lo, hi in zip(self.network_inputs, self.workspace_lower, self.workspace_upper)
+            },
+        }
+
+
+def _read_workspace(raw: Any, inputs: tuple[str, ...], where: str) -> tuple[tuple[Fraction, ...], tuple[Fraction, ...]]:
+    if not isinstance(raw, Mapping):
+        raise InputError(f"{where}: expected a table 'name = [lo, hi]' over the network inputs, found {type(raw).__name__}")
+    for k in raw:
+        if k not in inputs:
+            raise InputError(f"{where}: '{k}' is not a network input (network_inputs = {list(inputs)})")
+    lower, upper = [], []
+    for name in inputs:
+        if name not in raw:
+            raise InputError(f"{where}: missing bounds for network input '{name}'")
+        pair = raw[name]
+        w = f"{where}.{name}"
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise InputError(f"{w}: expected [lower, upper], found {pair!r}")
+        lo, hi = exact_number(pair[0], f"{w}[0]"), exact_number(pair[1], f"{w}[1]")
+        if lo > hi:
+            raise IllPosedError(f"{w}: lower bound {exact_string(lo)} exceeds upper bound {exact_string(hi)}")
+        if not lo <= 0 <= hi:
+            raise IllPosedError(f"{w}: the workspace must contain the origin, found [{exact_string(lo)}, {exact_string(hi)}]")
+        lower.append(lo)
+        upper.append(hi)
+    return tuple(lower), tuple(upper)
+
+
+def _names(values: Sequence[str], where: str, taken: dict[str, str]) -> None:
+    """Check identifiers and register them in ``taken`` (name -> role), rejecting clashes."""
+    for s in values:
+        if not is_valid_name(s):
+            reason = " (a function of the grammar)" if s in FUNCTIONS else ""
+            raise InputError(f"{where}: '{s}' is not a valid name{reason}")
+        if s in taken:
+            raise InputError(f"{where}: name '{s}' is already used as {taken[s]}")
+        taken[s] = where.rsplit(": ", 1)[-1]
+
+
+def build_spec(
+    raw: Mapping[str, Any],
+    *,
+    source: str,
+    config: str | None = None,
+    extra_gains: Mapping[str, Any] | None = None,
+) -> ModelSpec:
+    """Validate a raw model table (from TOML or :meth:`ModelSpec.to_dict`) into a :class:`ModelSpec`.
+
+    Parameters
+    ----------
+    raw
+        The parsed TOML document or dictionary.
+    source
+        File label used as the prefix of every error message (e.g. ``"models/quad1d/model.toml"``).
+    config
+        Name of a ``[configs.NAME]`` table to select, or None for the defaults.
+    extra_gains
+        ``[gains.NAME]`` tables read from a separate ``gains.toml``.
+
+    Raises
+    ------
+    InputError, DimensionError
+        Malformed or inconsistent content (one line naming ``source`` and the field).
+    IllPosedError
+        A workspace that is empty or misses the origin, a non-positive ``u_bar``/``u_scale``.
+    """
+    S = source
+    if not isinstance(raw, Mapping):
+        raise InputError(f"{S}: expected a table, found {type(raw).__name__}")
+    _check_keys(raw, _TOP_KEYS, S)
+
+    name = _string(raw, "name", S)
+    description = _string(raw, "description", S, default="")
+    taken: dict[str, str] = {FLAT_INPUT: "the flat input"}
+
+    # --- variables
+    if "states" not in raw:
+        raise InputError(f"{S}: missing key 'states'")
+    states = _string_list(raw["states"], f"{S}: states")
+    if not states:
+        raise DimensionError(f"{S}: states: expected at least one state")
+    n = len(states)
+    _names(states, f"{S}: states", taken)
+    if "flat" not in raw:
+        raise InputError(f"{S}: missing key 'flat'")
+    flat = _string_list(raw["flat"], f"{S}: flat")
+    expected_flat = tuple(f"z{i}" for i in range(1, n + 1))
+    if flat != expected_flat:
+        raise InputError(f"{S}: flat: expected {list(expected_flat)} (one per state), found {list(flat)}")
+    _names(flat, f"{S}: flat", taken)
+    input_name = _string(raw, "input", S, default="u")
+    _names([input_name], f"{S}: input", taken)
+
+    # --- parameters and definitions
+    params_raw = _table(raw, "parameters", S, required=False)
+    parameters: dict[str, Fraction] = {}
+    for k, v in params_raw.items():
+        _names([k], f"{S}: parameters", taken)
+        parameters[k] = exact_number(v, f"{S}: parameters.{k}")
+    defs_raw = _table(raw, "definitions", S, required=False)
+    for k, v in defs_raw.items():
+        _names([k], f"{S}: definitions", taken)
+        if not isinstance(v, str):
+            raise InputError(f"{S}: definitions.{k}: expected an expression string, found {type(v).__name__} {v!r}")
+    definitions = {k: str(v) for k, v in defs_raw.items()}
+    symbols = set(parameters) | set(definitions)
+    all_vars = set(states) | set(flat) | {FLAT_INPUT}
+    def_trees = {k: parse(v, symbols | all_vars, where=f"{S}: definitions.{k}") for k, v in definitions.items()}
+    inlined = inline_definitions(def_trees, where=f"{S}: definitions")
+    param_exprs = {k: num(v) for k, v in parameters.items()}
+    def_exprs = {k: substitute(v, param_exprs) for k, v in inlined.items()}
+    constants = {**param_exprs, **def_exprs}
+
+    def expand(text: str, variables: Sequence[str], where: str) -> Expr:
+        tree = parse(text, symbols | set(variables), where=where)
+        out = substitute(tree, constants)
+        stray = sorted(free_vars(out) - set(variables))
+        if stray:
+            allowed = ", ".join(variables) if variables else "none (parameters only)"
+            raise InputError(
+                f"{where}: depends on {', '.join(repr(s) for s in stray)} through a definition; "
+                f"allowed variables here: {allowed}"
+            )
+        return out
+
+    # --- scalars
+    if "u_bar" not in raw:
+        raise InputError(f"{S}: missing key 'u_bar'")
+    u_bar = exact_number(raw["u_bar"], f"{S}: u_bar")
+    u_scale = exact_number(raw.get("u_scale", "1"), f"{S}: u_scale")
+    for key, val in (("u_bar", u_bar), ("u_scale", u_scale)):
+        if val <= 0:
+            raise IllPosedError(f"{S}: {key}: expected a positive number, found {exact_string(val)}")
+    u_e_raw = raw.get("u_e", "0")
+    if isinstance(u_e_raw, (int, Decimal)) and not isinstance(u_e_raw, bool):
+        u_e_text = exact_string(exact_number(u_e_raw, f"{S}: u_e"))
+    elif isinstance(u_e_raw, str):
+        u_e_text = u_e_raw
+    else:
+        raise InputError(f"{S}: u_e: expected an exact rational expression string, found {type(u_e_raw).__name__} {u_e_raw!r}")
+    try:
+        u_e = eval_exact(expand(u_e_text, (), f"{S}: u_e"))
+    except NotRationalError as exc:
+        raise InputError(f"{S}: u_e: expected an exact rational expression of the parameters ({exc})") from None
+
+    # --- network inputs
+    if "network_inputs" not in raw:
+        raise InputError(f"{S}: missing key 'network_inputs'")
+    inputs = _string_list(raw["network_inputs"], f"{S}: network_inputs")
+    canonical = flat + (FLAT_INPUT,)
+    for s in inputs:
+        if s not in canonical:
+            raise InputError(f"{S}: network_inputs: unknown name '{s}' (expected names from {list(canonical)})")
+    if not inputs or len(set(inputs)) != len(inputs) or list(inputs) != [c for c in canonical if c in inputs]:
+        raise InputError(
+            f"{S}: network_inputs: expected distinct names in the order {list(canonical)}, found {list(inputs)}"
+        )
+
+    # --- expressions
+    dyn = _table(raw, "dynamics", S)
+    _check_keys(dyn, _DYNAMICS_KEYS, f"{S}: dynamics")
+    maps = _table(raw, "maps", S)
+    _check_keys(maps, _MAPS_KEYS, f"{S}: maps")
+    for tbl, keys, label in ((dyn, _DYNAMICS_KEYS, "dynamics"), (maps, _MAPS_KEYS, "maps")):
+        for k in keys:
+            if k not in tbl:
+                raise InputError(f"{S}: {label}: missing key '{k}'")
+    f_text = _expr_list(dyn["f"], n, f"{S}: dynamics.f", "one per state")
+    g_text = _expr_list(dyn["g"], n, f"{S}: dynamics.g", "one per state")
+    phi_x_text = _expr_list(maps["phi_x"], n, f"{S}: maps.phi_x", "x = phi_x(z), one per state")
+    phi_x_inv_text = _expr_list(maps["phi_x_inv"], n, f"{S}: maps.phi_x_inv", "z = phi_x_inv(x), one per flat coordinate")
+    if not isinstance(maps["phi_u"], str):
+        raise InputError(f"{S}: maps.phi_u: expected an expression string, found {type(maps['phi_u']).__name__}")
+    phi_u_text = maps["phi_u"]
+    f = tuple(expand(t, states, f"{S}: dynamics.f[{k}]") for k, t in enumerate(f_text))
+    g = tuple(expand(t, states, f"{S}: dynamics.g[{k}]") for k, t in enumerate(g_text))
+    phi_x = tuple(expand(t, flat, f"{S}: maps.phi_x[{k}]") for k, t in enumerate(phi_x_text))
+    phi_x_inv = tuple(expand(t, states, f"{S}: maps.phi_x_inv[{k}]") for k, t in enumerate(phi_x_inv_text))
+    phi_u = expand(phi_u_text, canonical, f"{S}: maps.phi_u")
+    missing = [c for c in flat if c in free_vars(phi_u) and c not in inputs]
+    if missing:
+        raise InputError(
+            f"{S}: network_inputs: phi_u depends on {', '.join(missing)}, which "
+            f"{'is' if len(missing) == 1 else 'are'} not a network input (network_inputs = {list(inputs)})"
+        )
+    unused = [c for c in inputs if c not in free_vars(phi_u)]
+    if unused:
+        logger.info("%s: phi_u does not depend on network input(s) %s", S, ", ".join(unused))
+
+    # --- workspace, network, configurations
+    if "workspace" not in raw:
+        raise InputError(f"{S}: missing table 'workspace'")
+    ws_default = _read_workspace(raw["workspace"], inputs, f"{S}: workspace")
+    network_default = _string(raw, "network", S, default="network.json")
+    configs_raw = _table(raw, "configs", S, required=False)
+    configs: dict[str, tuple[tuple[tuple[Fraction, ...], tuple[Fraction, ...]], str, str]] = {}
+    for cname, ctab in configs_raw.items():
+        where = f"{S}: configs.{cname}"
+        if not isinstance(ctab, Mapping):
+            raise InputError(f"{where}: expected a table, found {type(ctab).__name__}")
+        _check_keys(ctab, _CONFIG_KEYS, where)
+        _string(ctab, "description", where, default="")
+        ws = _read_workspace(ctab["workspace"], inputs, f"{where}.workspace") if "workspace" in ctab else ws_default
+        ws_field = f"configs.{cname}.workspace" if "workspace" in ctab else "workspace"
+        configs[cname] = (ws, _string(ctab, "network", where, default=network_default), ws_field)
+    if config is None:
+        (lower, upper), network, ws_field = ws_default, network_default, "workspace"
+    else:
+        if config not in configs:
+            known = ", ".join(configs) or "none"
+            raise InputError(f"{S}: configs: unknown configuration '{config}' (available: {known})")
+        (lower, upper), network, ws_field = configs[config]
+
+    # --- gains
+    gains_raw = _table(raw, "gains", S, required=False)
+    gains: dict[str, Any] = {}
+    for src, tbl in ((S, gains_raw), ("gains.toml", extra_gains or {})):
+        for gname, gtab in tbl.items():
+            if not isinstance(gtab, Mapping):
+                raise InputError(f"{src}: gains.{gname}: expected a table, found {type(gtab).__name__}")
+            if gname in gains:
+                raise InputError(f"{src}: gains.{gname}: preset defined twice")
+            gains[gname] = dict(gtab)
+
+    return ModelSpec(
+        source=S,
+        name=name,
+        description=description,
+        parameters=parameters,
+        definitions=definitions,
+        states=states,
+        flat=flat,
+        input_name=input_name,
+        u_bar=u_bar,
+        u_scale=u_scale,
+        u_e=u_e,
+        u_e_text=u_e_text,
+        network_inputs=inputs,
+        f_text=f_text,
+        g_text=g_text,
+        phi_x_text=phi_x_text,
+        phi_x_inv_text=phi_x_inv_text,
+        phi_u_text=phi_u_text,
+        workspace_lower=lower,
+        workspace_upper=upper,
+        workspace_field=ws_field,
+        network=network,
+        config=config,
+        config_names=tuple(configs),
+        gains=gains,
+        f=f,
+        g=g,
+        phi_x=phi_x,
+        phi_x_inv=phi_x_inv,
+        phi_u=phi_u,
+    )
