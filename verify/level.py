@@ -383,7 +383,7 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
     widths = [len(l) for l, _ in layers]
     # column layout: z (n) | h per hidden neuron | delta per unstable neuron
     h_off = np.cumsum([n] + widths[:-1]).tolist()
-    unstable = [(k, j) for k, (l, u) in enumerate(layers) for j in range(len(l)) if l[j] < 0 < u]
+    unstable = [(k, j) for k, (l, u) in enumerate(layers) for j in range(len(l)) if l[j] < 0 < u[j]]
     d_col = {kj: n + sum(widths) + i for i, kj in enumerate(unstable)}
     N = n + sum(widths) + len(unstable)
     rows: list[np.ndarray] = []

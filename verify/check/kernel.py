@@ -342,8 +342,9 @@ class Certificate:
 
     def _load_system(self) -> None:
         s = self.system
-        if not isinstance(s, dict) or not isinstance(s.get("phi_u"), str):
-            raise CheckFailure("structure", "system: expected an object with the expression 'phi_u'")
+        phi_src = (s.get("maps") or {}).get("phi_u") if isinstance(s, dict) else None
+        if not isinstance(phi_src, str):
+            raise CheckFailure("structure", "system.maps.phi_u: expected the expression of phi_u")
         names: dict[str, Any] = {}
         for k, v in (s.get("parameters") or {}).items():
             names[k] = ("num", num(v, f"system.parameters.{k}"))
@@ -354,7 +355,7 @@ class Certificate:
             names.setdefault(name, ("unused", name))
         for k, v in (s.get("definitions") or {}).items():  # in order: later ones may use earlier
             names[k] = parse_expr(str(v), names, f"system.definitions.{k}")
-        self.phi = parse_expr(s["phi_u"], names, "system.phi_u")
+        self.phi = parse_expr(phi_src, names, "system.maps.phi_u")
         if "unused" in repr(self.phi):
             raise CheckFailure("structure", "system.phi_u depends on a flat coordinate the network does not take")
         # the flat dynamics must be the chain of integrators z' = Az + Bv

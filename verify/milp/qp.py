@@ -64,6 +64,8 @@ class QPResult:
     status: str
     value: float
     x: np.ndarray | None
+    #: HiGHS row duals (d objective / d row bound): negative on an active upper bound.
+    row_dual: np.ndarray | None = None
 
 
 class QPModel:
@@ -154,8 +156,10 @@ class QPModel:
         status = _STATUS.get(h.getModelStatus(), "error")
         if status != "optimal":
             return QPResult(status, float("nan"), None)
-        x = np.array(h.getSolution().col_value, dtype=float)
-        return QPResult(status, float(h.getInfo().objective_function_value), x)
+        sol = h.getSolution()
+        x = np.array(sol.col_value, dtype=float)
+        duals = np.array(sol.row_dual, dtype=float) if sol.dual_valid else None
+        return QPResult(status, float(h.getInfo().objective_function_value), x, duals)
 
 
 def solve_qp(
