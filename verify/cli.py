@@ -218,6 +218,67 @@ def cmd_level(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .check import CheckFailure, check_file
+
+    t0 = time.perf_counter()
+    try:
+        result = check_file(args.certificate)
+    except FileNotFoundError:
+        sys.stderr.write(f"verify check: error: {args.certificate}: no such file\n")
+        return EXIT_BAD_INPUT
+    except (ValueError, UnicodeDecodeError) as exc:
+        sys.stderr.write(f"verify check: error: {args.certificate}: not valid JSON ({str(exc).splitlines()[0]})\n")
+        return EXIT_BAD_INPUT
+    except CheckFailure as exc:
+        out = {"valid": False, "link": exc.link, "reason": str(exc), "seconds": time.perf_counter() - t0}
+        if args.json:
+            _emit(out)
+        else:
+            print(f"INVALID: {exc}")
+        return EXIT_BAD_INPUT if exc.link == "structure" else EXIT_REFUTED
+    result["seconds"] = time.perf_counter() - t0
+    result["valid"] = result["status"] != "inconclusive"
+    if args.json:
+        _emit(result)
+    elif result["status"] == "inconclusive":
+        print("INCONCLUSIVE: the certificate claims nothing (status 'inconclusive'); nothing to check")
+    elif result["status"] == "refuted":
+        print("VALID REFUTATION: the certificate's counterexample re-evaluates as one")
+    else:
+        print(f"VALID: every link holds (epsilon box tree: {result['epsilon_leaves']} leaves, "
+              f"inclusion tree: {result['inclusion_leaves']} leaves) in {result['seconds']:.2f} s")
+    return EXIT_INCONCLUSIVE if result["status"] == "inconclusive" else EXIT_OK
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    from .certificate import write_certificate
+    from .errors import Verdict
+    from .pipeline import certify_model
+
+    bar = Progress("certifying")
+    outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
+                            progress=lambda stage, f: bar(f))
+    bar.close()
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        write_certificate(outcome.certificate, out)
+    if args.json:
+        _emit({"status": outcome.status.value, "certificate": str(out) if out else None,
+               "level": outcome.certificate["level"], "epsilon": outcome.certificate["epsilon"],
+               "reason": outcome.certificate.get("reason"), "timings": outcome.timings,
+               "summary": outcome.certificate.get("summary")})
+    else:
+        for line in outcome.lines:
+            print(line)
+        total = sum(outcome.timings.values())
+        print(f"time: {total:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in outcome.timings.items()) + ")")
+        if out is not None:
+            print(f"wrote {out}; re-check it with: verify check {out}")
+        print(f"STATUS: {outcome.status.value.upper()}")
+    return {Verdict.VERIFIED: EXIT_OK, Verdict.REFUTED: EXIT_REFUTED}.get(outcome.status, EXIT_INCONCLUSIVE)
+
+
 def _not_yet(issue: str) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"verify {args.command}: not implemented yet ({issue}); nothing was computed\n")
@@ -260,9 +321,21 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--json", action="store_true")
     lv.set_defaults(func=cmd_level)
 
+    ck = sub.add_parser("check", help="the independent exact checker: exit 0 only if every link holds")
+    ck.add_argument("certificate", help="certificate JSON file")
+    ck.add_argument("--json", action="store_true")
+    ck.set_defaults(func=cmd_check)
+
+    ce = sub.add_parser("certify", help="Procedure 1 plus the second pass; writes a certificate")
+    ce.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
+    ce.add_argument("--config", help="named configuration of the model (workspace + network)")
+    ce.add_argument("--gain", help="gain preset name (default: the model's default preset)")
+    ce.add_argument("--network", help="network file (default: the configuration's network)")
+    ce.add_argument("--out", help="certificate file to write")
+    ce.add_argument("--json", action="store_true")
+    ce.set_defaults(func=cmd_certify)
+
     for name, issue, helptext in (
-        ("certify", "issues 3-4", "Procedure 1 plus the second pass; writes a certificate"),
-        ("check", "issue 4", "the independent certificate checker"),
         ("audit", "issue 6", "audit of a trained network"),
         ("simulate", "issue 5", "closed-loop simulation with timing"),
         ("report", "issue 6", "HTML certificate report"),

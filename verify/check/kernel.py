@@ -559,7 +559,17 @@ def check_certificate(data: Any) -> dict[str, Any]:
     """Check every link; returns a summary, raises :class:`CheckFailure` at the first failing link.
 
     A ``"refuted"`` certificate is valid when its counterexample re-evaluates as one; an
-    ``"inconclusive"`` one has nothing to check and is reported as such."""
+    ``"inconclusive"`` one has nothing to check and is reported as such. Malformed data that slips
+    past the explicit shape checks is reported as a ``structure`` failure, never as valid."""
+    try:
+        return _check(data)
+    except CheckFailure:
+        raise
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError, ZeroDivisionError) as exc:
+        raise CheckFailure("structure", f"malformed certificate ({type(exc).__name__}: {exc})") from None
+
+
+def _check(data: Any) -> dict[str, Any]:
     cert = Certificate(data)
     status = data.get("status")
     if status == "inconclusive":
