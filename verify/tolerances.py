@@ -87,3 +87,7 @@ REGION_MATCH_TOL = 1e-9
 #: Relative singular-value threshold of the affine-rank test deciding that the vertices on a row span
 #: a facet (d - 1 dimensions). Larger calls fewer rows facets.
 REGION_FACET_RANK_TOL = 1e-9
+#: The MILP for max f (min f) gets the valid cut f >= s - margin (f <= s + margin), s the best
+#: sampled value; margin = this * (1 + |s|) covers the rounding of the sampled forward pass.
+#: Larger is safer (the cut is then weaker).
+INCUMBENT_CUT_MARGIN = 1e-6
