@@ -82,7 +82,8 @@ def certify_model(
     # -- epsilon -------------------------------------------------------------------------------
     t = time.perf_counter()
     eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio,
-                          progress=None if progress is None else (lambda f: progress("epsilon", f)))
+                          progress=None if progress is None else (
+                              lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
     timings["epsilon"] = time.perf_counter() - t
     lines.append(f"epsilon certified <= {eps.epsilon} (witness {eps.lower:.6g}, ratio {eps.ratio:.4f}, "
                  f"{eps.leaves} boxes, {eps.status})")

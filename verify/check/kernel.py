@@ -41,7 +41,8 @@ from typing import Any
 
 from flint import arb, ctx, fmpq
 
-ctx.prec = 64
+#: Working precision (bits) of arb inside the kernel; set on entry and restored on exit.
+PREC = 64
 
 
 class CheckFailure(Exception):
@@ -139,9 +140,13 @@ def quad(u: list[Q], M: list[list[Q]]) -> Q:
 _FUNCS = {"sin", "cos", "tan", "asin", "acos", "atan", "sqrt", "exp", "log", "sec"}
 
 
-def parse_expr(src: str, names: dict[str, Any], where: str) -> Any:
-    """Parse the grammar of model expressions into nested tuples; ``names`` maps parameter and
-    definition names to already-parsed trees (inlined) and variables to ``("var", name)``."""
+def parse_expr(src: str, names: dict[str, Any], where: str, defs: dict[str, str] | None = None,
+               _active: tuple[str, ...] = ()) -> Any:
+    """Parse the grammar of model expressions into nested tuples; ``names`` maps parameters to
+    ``("num", q)`` and variables to ``("var", name)``; a name in ``defs`` (named definitions) is
+    parsed when first reached and inlined (definitions that phi_u never reaches are not parsed,
+    so they may use names such as states that phi_u must not)."""
+    defs = defs or {}
     try:
         tree = ast.parse(src, mode="eval").body
     except SyntaxError:
@@ -151,6 +156,10 @@ def parse_expr(src: str, names: dict[str, Any], where: str) -> Any:
         if isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) and not isinstance(e.value, bool):
             return ("num", Q(ast.get_source_segment(src, e) or repr(e.value)))
         if isinstance(e, ast.Name):
+            if e.id in defs and e.id not in names:
+                if e.id in _active:
+                    raise CheckFailure("structure", f"{where}: definition '{e.id}' refers to itself")
+                names[e.id] = parse_expr(defs[e.id], names, f"system.definitions.{e.id}", defs, _active + (e.id,))
             if e.id not in names:
                 raise CheckFailure("structure", f"{where}: unknown name '{e.id}'")
             return names[e.id]
@@ -280,25 +289,55 @@ class Net:
                 h = [max(v, Q(0)) for v in h]
         return h[0]
 
+    def forward_arb(self, x: list[Q]) -> arb:
+        """Enclosure of N(x) in ball arithmetic (a ReLU of a ball that may straddle 0 is
+        enclosed by the union of the ball's non-negative part and 0)."""
+        h = [exact(v) for v in x]
+        last = len(self.Wa) - 1
+        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
+            h = [_dot(row, h, bj) for row, bj in zip(W, b)]
+            if k < last:
+                h = [_relu(v) for v in h]
+        return h[0]
+
     def clarke(self, lo: list[Q], hi: list[Q]) -> list[arb]:
-        """Enclosure of the Clarke generalized gradient of N over the box [lo, hi]."""
-        ilo, ihi = lo, hi
-        J: list[list[arb]] | None = None  # Jacobian of the current layer output w.r.t. inputs
-        for k in range(len(self.W)):
-            W, b, Wa = self.W[k], self.b[k], self.Wa[k]
-            plo = [bj + sum((w * (ilo[i] if w > 0 else ihi[i]) for i, w in enumerate(row)), Q(0)) for row, bj in zip(W, b)]
-            phi = [bj + sum((w * (ihi[i] if w > 0 else ilo[i]) for i, w in enumerate(row)), Q(0)) for row, bj in zip(W, b)]
-            Jk = [list(row) for row in Wa] if J is None else [
-                [sum((Wa[r][m] * J[m][c] for m in range(len(J))), arb(0)) for c in range(len(lo))] for r in range(len(Wa))
+        """Enclosure of the Clarke generalized gradient of N over the box [lo, hi]: each neuron's
+        derivative factor is 1 where its pre-activation ball is certainly positive, 0 where it is
+        certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure)."""
+        h = [ball(a, b) for a, b in zip(lo, hi)]
+        J: list[list[arb]] | None = None  # Jacobian of the current layer w.r.t. the inputs
+        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
+            pre = [_dot(row, h, bj) for row, bj in zip(W, b)]
+            Jk = [list(row) for row in W] if J is None else [
+                [sum((W[r][m] * J[m][c] for m in range(len(J))), arb(0)) for c in range(len(lo))] for r in range(len(W))
             ]
-            if k == len(self.W) - 1:
+            if k == len(self.Wa) - 1:
                 return Jk[0]
-            for r in range(len(Jk)):
-                s = arb(1) if plo[r] > 0 else arb(0) if phi[r] <= 0 else arb(fmpq(1, 2), fmpq(1, 2))
+            for r, p in enumerate(pre):
+                s = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
                 Jk[r] = [s * v for v in Jk[r]]
             J = Jk
-            ilo, ihi = [max(v, Q(0)) for v in plo], [max(v, Q(0)) for v in phi]
+            h = [_relu(p) for p in pre]
         raise AssertionError("unreachable")
+
+
+_ONE, _ZERO = arb(1), arb(0)
+_UNIT = arb(fmpq(1, 2), fmpq(1, 2))  # a ball containing [0, 1]
+
+
+def _dot(row: list[arb], h: list[arb], b: arb) -> arb:
+    s = b
+    for w, v in zip(row, h):
+        s += w * v
+    return s
+
+
+def _relu(v: arb) -> arb:
+    if v >= 0:
+        return v
+    if v <= 0:
+        return _ZERO
+    return _ZERO.union(v.upper())  # [0, sup v] contains max(v, 0) for every v in the ball
 
 
 # ---------------------------------------------------------------- the checker ----------------
@@ -353,9 +392,8 @@ class Certificate:
         flat = [f"z{i + 1}" for i in range(self.n)] + ["v"]
         for name in flat:
             names.setdefault(name, ("unused", name))
-        for k, v in (s.get("definitions") or {}).items():  # in order: later ones may use earlier
-            names[k] = parse_expr(str(v), names, f"system.definitions.{k}")
-        self.phi = parse_expr(phi_src, names, "system.maps.phi_u")
+        defs = {k: str(v) for k, v in (s.get("definitions") or {}).items()}
+        self.phi = parse_expr(phi_src, names, "system.maps.phi_u", defs)
         if "unused" in repr(self.phi):
             raise CheckFailure("structure", "system.phi_u depends on a flat coordinate the network does not take")
         # the flat dynamics must be the chain of integrators z' = Az + Bv
@@ -422,7 +460,7 @@ class Certificate:
                 leaves += 1
                 mid = [(a + b) / 2 for a, b in zip(lo, hi)]
                 vm, _ = self.target([(m, m) for m in mid], False)
-                gm = vm - exact(self.net.forward(mid))
+                gm = vm - self.net.forward_arb(mid)
                 _, gphi = self.target(list(zip(lo, hi)), True)
                 gn = self.net.clarke(lo, hi)
                 ub = abs(gm)
@@ -561,12 +599,16 @@ def check_certificate(data: Any) -> dict[str, Any]:
     A ``"refuted"`` certificate is valid when its counterexample re-evaluates as one; an
     ``"inconclusive"`` one has nothing to check and is reported as such. Malformed data that slips
     past the explicit shape checks is reported as a ``structure`` failure, never as valid."""
+    saved = ctx.prec
+    ctx.prec = PREC
     try:
         return _check(data)
     except CheckFailure:
         raise
     except (TypeError, AttributeError, KeyError, IndexError, ValueError, ZeroDivisionError) as exc:
         raise CheckFailure("structure", f"malformed certificate ({type(exc).__name__}: {exc})") from None
+    finally:
+        ctx.prec = saved
 
 
 def _check(data: Any) -> dict[str, Any]:
