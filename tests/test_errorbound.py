@@ -475,8 +475,6 @@ def test_aircraft_certified_and_accepted(aircraft: tuple[Any, ReluNetwork, Epsil
 
 
 @needs_aircraft
-@pytest.mark.xfail(strict=True, raises=kernel.CheckFailure,
-                   reason="kernel issue: it parses every system definition, and aircraft's L_x is written in the state x1")
 def test_aircraft_kernel_full_system(aircraft: tuple[Any, ReluNetwork, EpsilonResult]) -> None:
     model, net, res = aircraft
     check(certificate(model, net, res))

@@ -449,9 +449,15 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
     rows.append(out_row)
     rl.append(beta - b_out)  # replaced per sign below
     ru.append(np.inf)
+    if math.isfinite(best_val):
+        # no point with z'Pz below the incumbent lies outside the ellipsoid's bounding box;
+        # bounding the free z columns also steadies HiGHS's QP solver
+        half = np.sqrt(best_val * np.diag(np.linalg.inv(P))) * (1 + 1e-9) + 1e-12
+        col_lo[:n], col_hi[:n] = -half, half
     A = np.vstack(rows)
     d_cols = np.array([d_col[kj] for kj in unstable], dtype=np.int32)
     nodes = 0
+    solver_errors = 0
     timed_out = False
     for sgn in (1.0, -1.0):
         A[-1] = sgn * out_row
@@ -476,7 +482,18 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
             if res.status == "infeasible":
                 continue
             if res.status != "optimal" or res.x is None:
-                raise SolverError(f"level (miqp): QP relaxation ended with status {res.status}")
+                free = [i for i in range(len(d_cols)) if lo_b[i] != hi_b[i]]
+                if res.status not in ("error", "iteration_limit") or not free:
+                    raise SolverError(f"level (miqp): QP relaxation ended with status {res.status}")
+                # HiGHS's QP solver occasionally fails on a relaxation; without a bound the node
+                # cannot be pruned, so branch on a free binary and keep the parent's bound
+                solver_errors += 1
+                for v in (0.0, 1.0):
+                    lo_c, hi_c = list(lo_b), list(hi_b)
+                    lo_c[free[0]] = hi_c[free[0]] = v
+                    tie += 1
+                    heapq.heappush(heap, (lb, tie, tuple(lo_c), tuple(hi_c)))
+                continue
             if res.value >= best_val * (1 - PRUNE_RTOL):
                 continue
             x = res.x
@@ -513,7 +530,8 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
     if timed_out:
         raise SolverError(f"level (miqp): budget exhausted after {nodes} nodes; the level is not proven optimal")
     return _finish(problem, best_val, best_z, best_active, "miqp", t0,
-                   {"nodes": nodes, "binaries": len(unstable), "hidden": int(sum(widths))})
+                   {"nodes": nodes, "binaries": len(unstable), "hidden": int(sum(widths)),
+                    "relaxation_errors": solver_errors})
 
 
 METHODS: dict[str, Callable[..., LevelResult]] = {"qp": level_qp, "miqp": level_miqp}

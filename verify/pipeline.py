@@ -51,12 +51,14 @@ def certify_model(
     gain_name: str | None = None,
     network_path: str | None = None,
     epsilon_target_ratio: float = 1.01,
+    time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,
 ) -> CertifyOutcome:
     """Run the pipeline; never raises on a failed proof (the status says so), raises
     :class:`verify.errors.VerifyError` on bad input."""
     from .check import CheckFailure, check_certificate, load_exact
-    from .errorbound import certify_epsilon
+    from .errorbound import certify_epsilon, search_error_counterexample
+    from .inclusion import search_inclusion_counterexample
     from .gains import load_gain, validate_gain
     from .level import LevelProblem, level_miqp, level_qp
     from .model import load_model
@@ -81,7 +83,8 @@ def certify_model(
 
     # -- epsilon -------------------------------------------------------------------------------
     t = time.perf_counter()
-    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio,
+    eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / 2, 1e-3)}
+    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, **eps_kwargs,
                           progress=None if progress is None else (
                               lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
     timings["epsilon"] = time.perf_counter() - t
@@ -96,12 +99,21 @@ def certify_model(
                            kappa=gain.kappa, epsilon=eps_f, u_bar=model.u_bar, u_scale=model.u_scale, model=model.name)
 
     # -- level, two methods ----------------------------------------------------------------------
-    t = time.perf_counter()
-    lq = level_qp(problem)
-    timings["level_qp"] = time.perf_counter() - t
-    t = time.perf_counter()
-    lm = level_miqp(problem)
-    timings["level_miqp"] = time.perf_counter() - t
+    try:
+        t = time.perf_counter()
+        lq = level_qp(problem)
+        timings["level_qp"] = time.perf_counter() - t
+        t = time.perf_counter()
+        lm = level_miqp(problem, time_limit=None if time_limit is None else max(time_limit / 4, 1e-3))
+        timings["level_miqp"] = time.perf_counter() - t
+    except SolverError as exc:
+        reason = f"level not computed: {exc}"
+        lines.append(f"status inconclusive ({reason})")
+        cert = assemble(model=model, network=net, gain=gain, workspace=model.workspace_exact, epsilon=eps.epsilon,
+                        epsilon_lower=None, level="0", level_upper=None, status=Verdict.INCONCLUSIVE.value,
+                        proof={}, summary={"epsilon_certificate": {k: v for k, v in eps.to_dict().items() if k not in ("tree", "seconds")}},
+                        reason=reason)
+        return CertifyOutcome(certificate=cert, status=Verdict.INCONCLUSIVE, lines=tuple(lines), timings=timings)
     rel = abs(lq.level - lm.level) / max(lq.level, lm.level, 1e-300)
     act = lq.active
     where = (f"network bound (sign {act['sign']:+d})" if act.get("kind") == "network"
@@ -117,6 +129,8 @@ def certify_model(
         "tightened_bound": problem.bound,
         "gain_notes": list(gain.notes),
     }
+    if eps.status != "target_met":
+        lines.append(f"note: epsilon refinement stopped at ratio {eps.ratio:.4f} ({eps.status}); the bound is valid but looser")
     status = Verdict.VERIFIED
     reason = None
     if rel > LEVEL_AGREEMENT_RTOL:
@@ -137,17 +151,40 @@ def certify_model(
         status, reason = Verdict.INCONCLUSIVE, str(exc)
     timings["inclusion_proof"] = time.perf_counter() - t
 
+    # -- second pass: independent counterexample searches (opinions; the proof is the kernel's) --------
+    counterexample = None
+    t = time.perf_counter()
+    search = search_inclusion_counterexample(problem, level_str, time_limit=None if time_limit is None else time_limit / 4)
+    timings["second_pass_inclusion"] = time.perf_counter() - t
+    summary["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
+    lines.append(f"second pass (inclusion MILP search at the certified level): {search.status}")
+    if search.status == "refuted" and search.point is not None:
+        status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation}"
+        counterexample = {"kind": "inclusion", "point": _point(np.asarray(search.point)), "violation": search.violation}
+    t = time.perf_counter()
+    es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4)
+    timings["second_pass_epsilon"] = time.perf_counter() - t
+    summary["second_pass_epsilon"] = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
+    lines.append(f"second pass (MILP error search against the certified epsilon): {es.status}")
+
     # -- the witnesses ------------------------------------------------------------------------------
     zs = lq.witness * (1 + UPPER_SCALE)
     level_upper = {"value": round_decimal(float(zs @ gain.P @ zs) * (1 + 1e-12), 12, up=True), "point": _point(zs)}
-    eps_lower = {"value": round_decimal(eps.lower, 12, up=False), "point": _point(np.asarray(eps.witness))}
+    eps_lower = eps.epsilon_lower()
     if status == Verdict.INCONCLUSIVE and reason is None:
         reason = "unknown"
     cert = assemble(model=model, network=net, gain=gain, workspace=model.workspace_exact, epsilon=eps.epsilon,
                     epsilon_lower=eps_lower, level=level_str, level_upper=level_upper, status=status.value,
-                    proof=proof, summary=summary, reason=reason)
+                    proof=proof, summary=summary, reason=reason, counterexample=counterexample)
     # -- the kernel decides --------------------------------------------------------------------------
     t = time.perf_counter()
+    if status == Verdict.REFUTED:
+        try:
+            check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+        except CheckFailure as exc:
+            status, reason = Verdict.INCONCLUSIVE, f"a counterexample was reported but does not re-evaluate exactly: {exc}"
+            cert["status"], cert["reason"] = status.value, reason
+            cert.pop("counterexample", None)
     if status == Verdict.VERIFIED:
         text = json.dumps(cert, sort_keys=True)
         try:

@@ -4,33 +4,40 @@
 * :mod:`.highs` -- HiGHS wrappers returning plain frozen results (gap 0, statuses read from the
   termination condition), and a direct-highspy LP for many small LPs.
 * :mod:`.extremes` -- exact output range and per-neuron MILP bounds.
+* :mod:`.qp` -- convex QPs/LPs with highspy directly (no Pyomo), for the many small problems of
+  the level computation and the proofs.
+
+Names are loaded lazily (PEP 562): importing :mod:`verify.milp.qp` must not pay for Pyomo's
+import (about 1-3 s), which only the MILP paths need.
 """
 
-from .encoding import FORMULATIONS, NetworkBlock, add_network_block, add_partial_block
-from .extremes import (
-    ExtremeResult,
-    RangeResult,
-    best_sample,
-    network_extreme,
-    neuron_extreme,
-    output_range,
-)
-from .highs import STATUSES, HighsLP, LPResult, SolveResult, solve_model
+from __future__ import annotations
 
-__all__ = [
-    "FORMULATIONS",
-    "STATUSES",
-    "ExtremeResult",
-    "HighsLP",
-    "LPResult",
-    "NetworkBlock",
-    "RangeResult",
-    "SolveResult",
-    "add_network_block",
-    "add_partial_block",
-    "best_sample",
-    "network_extreme",
-    "neuron_extreme",
-    "output_range",
-    "solve_model",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "FORMULATIONS": "encoding",
+    "NetworkBlock": "encoding",
+    "add_network_block": "encoding",
+    "add_partial_block": "encoding",
+    "ExtremeResult": "extremes",
+    "RangeResult": "extremes",
+    "best_sample": "extremes",
+    "network_extreme": "extremes",
+    "neuron_extreme": "extremes",
+    "output_range": "extremes",
+    "STATUSES": "highs",
+    "HighsLP": "highs",
+    "LPResult": "highs",
+    "SolveResult": "highs",
+    "solve_model": "highs",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -19,6 +19,8 @@ except ImportError as exc:  # pragma: no cover
     raise ImportError("highspy is required: pip install highspy") from exc
 
 INF = highspy.kHighsInf
+#: Iteration cap of HiGHS's QP solver per solve (the small QPs here need at most a few hundred).
+QP_ITERATION_LIMIT = 20000
 
 
 def _swallow_banner() -> None:
@@ -97,10 +99,17 @@ class QPModel:
         A = np.atleast_2d(np.asarray(A, dtype=float))
         m, N = A.shape if A.size else (0, len(col_lower))
         self.n_cols = N
+        self._A = A if m else np.zeros((0, N))
+        self._Q = None if Q is None else np.asarray(Q, dtype=float)
+        self._c = np.zeros(N) if c is None else np.asarray(c, dtype=float)
+        self.fallbacks = 0
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
         h.setOptionValue("primal_feasibility_tolerance", feasibility_tol)
         h.setOptionValue("dual_feasibility_tolerance", feasibility_tol)
+        # HiGHS's active-set QP solver can cycle on degenerate relaxations; a generous
+        # iteration limit turns a hang into a reported "iteration_limit" status.
+        h.setOptionValue("qp_iteration_limit", QP_ITERATION_LIMIT)
         if time_limit is not None:
             h.setOptionValue("time_limit", float(time_limit))
         lp = highspy.HighsLp()
@@ -146,6 +155,87 @@ class QPModel:
         if cols.size:
             self._h.changeColsBounds(cols.size, cols, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
 
+    def _solve_clarabel(self) -> QPResult:
+        """Fallback when HiGHS's QP solver fails: the interior-point solver Clarabel on the same
+        problem (current bounds), at tight tolerances. Its optimum is a floating-point answer
+        like HiGHS's; the certificate's proof never rests on it."""
+        import clarabel
+        import scipy.sparse as sp
+
+        self.fallbacks += 1
+        lp = self._h.getLp()
+        N = self.n_cols
+        cl, cu = np.asarray(lp.col_lower_, dtype=float), np.asarray(lp.col_upper_, dtype=float)
+        rl, ru = np.asarray(lp.row_lower_, dtype=float), np.asarray(lp.row_upper_, dtype=float)
+        eq_rows, eq_rhs, in_rows, in_rhs, tags = [], [], [], [], []
+        I = np.eye(N)
+        for i in range(len(rl)):
+            a = self._A[i]
+            if rl[i] == ru[i]:
+                eq_rows.append(a)
+                eq_rhs.append(ru[i])
+                tags.append(("eq", i))
+                continue
+            if ru[i] < INF:
+                in_rows.append(a)
+                in_rhs.append(ru[i])
+                tags.append(("up", i))
+            if rl[i] > -INF:
+                in_rows.append(-a)
+                in_rhs.append(-rl[i])
+                tags.append(("lo", i))
+        for j in range(N):
+            if cl[j] == cu[j]:
+                eq_rows.append(I[j])
+                eq_rhs.append(cu[j])
+                continue
+            if cu[j] < INF:
+                in_rows.append(I[j])
+                in_rhs.append(cu[j])
+            if cl[j] > -INF:
+                in_rows.append(-I[j])
+                in_rhs.append(-cl[j])
+        Acon = np.vstack([np.array(eq_rows).reshape(-1, N), np.array(in_rows).reshape(-1, N)])
+        b = np.concatenate([np.array(eq_rhs, dtype=float), np.array(in_rhs, dtype=float)])
+        Pm = np.zeros((N, N))
+        if self._Q is not None:
+            k = self._Q.shape[0]
+            Pm[:k, :k] = self._Q
+        cones = []
+        if eq_rows:
+            cones.append(clarabel.ZeroConeT(len(eq_rows)))
+        if in_rows:
+            cones.append(clarabel.NonnegativeConeT(len(in_rows)))
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.tol_gap_abs = st.tol_gap_rel = 1e-12
+        st.tol_feas = 1e-12
+        st.max_iter = 400
+        sol = clarabel.DefaultSolver(sp.csc_matrix(np.triu(Pm)), self._c, sp.csc_matrix(Acon), b, cones, st).solve()
+        name = str(sol.status)
+        if "PrimalInfeasible" in name:
+            return QPResult("infeasible", float("nan"), None)
+        if not name.endswith("Solved") or "Almost" in name:
+            return QPResult("error", float("nan"), None)
+        x = np.asarray(sol.x, dtype=float)
+        z = np.asarray(sol.z, dtype=float)
+        duals = np.zeros(len(rl))
+        n_eq = len(eq_rows)
+        k_in = 0
+        k_eq = 0
+        for tag, i in tags:  # HiGHS convention: d objective / d row bound
+            if tag == "eq":
+                duals[i] = -z[k_eq]
+                k_eq += 1
+            elif tag == "up":
+                duals[i] -= z[n_eq + k_in]
+                k_in += 1
+            else:
+                duals[i] += z[n_eq + k_in]
+                k_in += 1
+        value = float(0.5 * x @ Pm @ x + self._c @ x)
+        return QPResult("optimal", value, x, duals)
+
     def set_cost(self, c: Sequence[float]) -> None:
         c = np.asarray(c, dtype=float)
         self._h.changeColsCost(c.size, np.arange(c.size, dtype=np.int32), c)
@@ -154,6 +244,24 @@ class QPModel:
         h = self._h
         h.run()
         status = _STATUS.get(h.getModelStatus(), "error")
+        if status in ("error", "iteration_limit"):
+            # HiGHS's QP solver occasionally fails (kSolveError) or cycles on a model modified in
+            # place, while a fresh instance of the same model solves it: retry on fresh copies
+            # (the second without presolve) and keep the one that worked.
+            for presolve in ("on", "off"):
+                fresh = highspy.Highs()
+                for name in ("output_flag", "primal_feasibility_tolerance", "dual_feasibility_tolerance",
+                             "time_limit", "qp_iteration_limit"):
+                    fresh.setOptionValue(name, h.getOptionValue(name)[1])
+                fresh.setOptionValue("presolve", presolve)
+                fresh.passModel(h.getModel())
+                fresh.run()
+                status = _STATUS.get(fresh.getModelStatus(), "error")
+                if status not in ("error", "iteration_limit"):
+                    self._h = h = fresh
+                    break
+            else:
+                return self._solve_clarabel()
         if status != "optimal":
             return QPResult(status, float("nan"), None)
         sol = h.getSolution()
