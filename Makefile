@@ -23,9 +23,12 @@ test-slow: $(STAMP)
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -m ''
 
-## certify the shipped Quad1D model end to end and print the status
+## certify the shipped Quad1D model end to end, re-check the certificate, print the status
+## (exit 0 when the pipeline ran, whatever the verdict; the verdict is printed)
 certify: $(STAMP)
-	$(BIN)/verify certify quad1d --out proofs/quad1d.json; rc=$$?; \
+	@$(BIN)/verify certify quad1d --gain paper_clf --out proofs/quad1d.json; rc=$$?; \
+	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
+	@$(BIN)/verify check proofs/quad1d.json; rc=$$?; \
 	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
 
 bench: $(STAMP)

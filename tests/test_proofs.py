@@ -1,0 +1,40 @@
+"""Every certificate shipped in proofs/ is re-checked by the trusted kernel, and matches the
+shipped model and network it was made from."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from verify.check import check_file
+from verify.model import load_model
+from verify.network import load_network
+
+ROOT = Path(__file__).resolve().parent.parent
+CERTS = sorted((ROOT / "proofs").glob("*.json"))
+
+
+def test_proofs_exist() -> None:
+    assert any(p.name == "quad1d.json" for p in CERTS), "proofs/quad1d.json is missing: run `make certify`"
+
+
+@pytest.mark.parametrize("path", CERTS, ids=[p.name for p in CERTS])
+def test_certificate_checks(path: Path) -> None:
+    cert = json.loads(path.read_text())
+    res = check_file(str(path))
+    assert res["status"] == cert["status"]
+    if cert["status"] == "verified":
+        assert res["checked"]
+
+
+@pytest.mark.parametrize("path", CERTS, ids=[p.name for p in CERTS])
+def test_certificate_matches_shipped_model(path: Path) -> None:
+    cert = json.loads(path.read_text())
+    if cert.get("model") is None:
+        pytest.skip("abstract problem")
+    model = load_model(cert["model"], config=cert["system"].get("config"))
+    net = load_network(model.network_path)
+    assert cert["network"]["layers"] == net.to_dict()["layers"], f"{path.name} is stale: re-run `make certify`"
+    assert cert["system"]["maps"]["phi_u"] == model.to_dict()["maps"]["phi_u"]
