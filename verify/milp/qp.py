@@ -7,7 +7,7 @@ Only this subpackage imports highspy; callers get plain :class:`QPResult` values
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from numpy.typing import ArrayLike
 
 import numpy as np
 
@@ -86,13 +86,13 @@ class QPModel:
     def __init__(
         self,
         A: np.ndarray,
-        row_lower: Sequence[float],
-        row_upper: Sequence[float],
-        col_lower: Sequence[float],
-        col_upper: Sequence[float],
+        row_lower: ArrayLike,
+        row_upper: ArrayLike,
+        col_lower: ArrayLike,
+        col_upper: ArrayLike,
         *,
         Q: np.ndarray | None = None,
-        c: Sequence[float] | None = None,
+        c: ArrayLike | None = None,
         feasibility_tol: float = LP_FEASIBILITY_TOL,
         time_limit: float | None = None,
     ) -> None:
@@ -150,7 +150,7 @@ class QPModel:
             )
         self._h = h
 
-    def set_col_bounds(self, cols: Sequence[int], lower: Sequence[float], upper: Sequence[float]) -> None:
+    def set_col_bounds(self, cols: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> None:
         cols = np.asarray(cols, dtype=np.int32)
         if cols.size:
             self._h.changeColsBounds(cols.size, cols, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
@@ -236,7 +236,7 @@ class QPModel:
         value = float(0.5 * x @ Pm @ x + self._c @ x)
         return QPResult("optimal", value, x, duals)
 
-    def set_cost(self, c: Sequence[float]) -> None:
+    def set_cost(self, c: ArrayLike) -> None:
         c = np.asarray(c, dtype=float)
         self._h.changeColsCost(c.size, np.arange(c.size, dtype=np.int32), c)
 
@@ -272,13 +272,13 @@ class QPModel:
 
 def solve_qp(
     A: np.ndarray,
-    row_lower: Sequence[float],
-    row_upper: Sequence[float],
+    row_lower: ArrayLike,
+    row_upper: ArrayLike,
     *,
     Q: np.ndarray | None,
-    c: Sequence[float] | None = None,
-    col_lower: Sequence[float] | None = None,
-    col_upper: Sequence[float] | None = None,
+    c: ArrayLike | None = None,
+    col_lower: ArrayLike | None = None,
+    col_upper: ArrayLike | None = None,
     n: int | None = None,
 ) -> QPResult:
     """One-shot solve of a QP (or LP with ``Q=None``) with free columns by default."""
