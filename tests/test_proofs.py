@@ -34,6 +34,10 @@ def test_certificate_matches_shipped_model(path: Path) -> None:
     cert = json.loads(path.read_text())
     if cert.get("model") is None:
         pytest.skip("abstract problem")
+    if cert.get("method") == "direct":
+        model = load_model(cert["model"], config=cert["system"].get("config"))
+        assert cert["system"]["maps"]["phi_u"] == model.to_dict()["maps"]["phi_u"]
+        return
     model = load_model(cert["model"], config=cert["system"].get("config"))
     net = load_network(model.network_path)
     assert cert["network"]["layers"] == net.to_dict()["layers"], f"{path.name} is stale: re-run `make certify`"

@@ -194,7 +194,12 @@ def cmd_level(args: argparse.Namespace) -> int:
     methods = ["qp", "miqp"] if args.method == "both" else [args.method]
     results = {}
     for m in methods:
-        results[m] = (level_qp if m == "qp" else level_miqp)(problem)
+        if m == "scip":
+            from .milp.scip import level_scip
+
+            results[m] = level_scip(problem)
+        else:
+            results[m] = (level_qp if m == "qp" else level_miqp)(problem)
     main_res = results[methods[0]]
     out: dict[str, Any] = main_res.to_dict()
     out["tightened_bound"] = problem.bound
@@ -257,8 +262,16 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .pipeline import certify_model
 
     bar = Progress("certifying")
-    outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
-                            progress=lambda stage, f: bar(f))
+    if args.method == "direct":
+        from .direct_certificate import certify_direct_model
+        from .errors import InputError
+
+        if args.network:
+            raise InputError("--network: the direct method certifies phi_u itself and takes no network")
+        outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain)
+    else:
+        outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
+                                progress=lambda stage, f: bar(f))
     bar.close()
     out = Path(args.out) if args.out else None
     if out is not None:
@@ -316,8 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
     lv.add_argument("problem", help="problem JSON file")
-    lv.add_argument("--method", choices=["qp", "miqp", "both"], default="qp",
-                    help="per-region QPs, branch-and-bound MIQP over the big-M encoding, or both (cross-check)")
+    lv.add_argument("--method", choices=["qp", "miqp", "both", "scip"], default="qp",
+                    help="per-region QPs, branch-and-bound MIQP over the big-M encoding, both (cross-check), "
+                         "or SCIP on the big-M MIQP (optional: pip install 'flatcert[scip]')")
     lv.add_argument("--json", action="store_true")
     lv.set_defaults(func=cmd_level)
 
@@ -331,6 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--config", help="named configuration of the model (workspace + network)")
     ce.add_argument("--gain", help="gain preset name (default: the model's default preset)")
     ce.add_argument("--network", help="network file (default: the configuration's network)")
+    ce.add_argument("--method", choices=["network", "direct"], default="network",
+                    help="network: the paper's route (default); direct: a box tree on phi_u alone, no network (the baseline)")
     ce.add_argument("--out", help="certificate file to write")
     ce.add_argument("--json", action="store_true")
     ce.set_defaults(func=cmd_certify)

@@ -517,8 +517,19 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
                             pattern.append("1" if (u[j] > 0 and (l[j] >= 0 or rounded[unstable.index((k, j))] > 0.5)) else "0")
                     best_active = {"kind": "network", "sign": int(sgn), "pattern": "".join(pattern)}
                 continue
-            # branch on the most fractional binary
-            i = int(np.argmax(frac))
+            # branch on the binary whose relaxed ReLU is most violated (h - max(pre, 0), weighted
+            # by the neuron's output weight where it feeds the output directly); ties and zero
+            # violations fall back to the most fractional binary
+            score = np.zeros(len(unstable))
+            for ui, (k, j) in enumerate(unstable):
+                if frac[ui] <= INTEGRAL_TOL:
+                    continue
+                prev = T @ x[:n] if k == 0 else x[h_off[k - 1]: h_off[k - 1] + widths[k - 1]]
+                pre = float(net.weights[k][j] @ prev + net.biases[k][j])
+                viol = x[h_off[k] + j] - max(pre, 0.0)
+                wgt = abs(float(net.weights[-1][0][j])) if k == last else 1.0
+                score[ui] = viol * wgt
+            i = int(np.argmax(score)) if score.max() > 1e-12 else int(np.argmax(frac))
             for v in (0.0, 1.0):
                 lo_c = list(lo_b)
                 hi_c = list(hi_b)

@@ -25,6 +25,10 @@ Links, in the order they are checked (the first that fails is reported):
                    ``z'Pz`` on the leaf, exact in rationals, valid for any ``y >= 0``).
 7. ``witnesses``   ``epsilon_lower`` and ``level_upper`` re-evaluate as claimed.
 
+A certificate with ``"method": "direct"`` has no network, workspace or epsilon (see
+:class:`DirectCertificate`): its links are ``gain``, ``bound``, ``direct`` (a box tree on phi_u
+itself covering E(P, level)) and ``witnesses`` (``level_upper`` violates |phi_u| <= u_bar).
+
 Row order of a leaf (the multipliers follow it): the path's split constraints in path order, then
 for each network input ``i`` the rows ``(Tz)_i <= upper_i`` and ``-(Tz)_i <= -lower_i``, then for a
 fully fixed leaf the output row ``-s (c'z) <= s c_0 - beta`` (one multiplier list per sign
@@ -593,6 +597,121 @@ class Certificate:
         return abs(self.net.forward(x)) >= self.beta
 
 
+# ---------------------------------------------------------------- the direct method ----------
+class _FlatNames:
+    """Stands in for the network of a direct certificate: phi_u may read z1..zn and v = Kz."""
+
+    def __init__(self, n: int) -> None:
+        self.inputs = [f"z{i + 1}" for i in range(n)] + ["v"]
+
+
+class DirectCertificate(Certificate):
+    """``"method": "direct"``: E(P, level) ⊆ {z : |phi_u(z, Kz)| <= u_bar}, phi_u defined on it, on
+    phi_u alone. Link ``direct``: ``proof.direct_root`` contains E(P, level) (``lower_i <= 0 <= upper_i``,
+    both squared ``>= level (P^-1)_ii``); ``proof.direct_tree`` tiles it (pre-order bisection as in
+    ``epsilon_tree``, leaves are objects); an ``outside`` leaf's ``z0`` gives the tangent bound
+    ``z'Pz >= 2 z0'Pz - z0'Pz0``, whose exact minimum over the box exceeds the level; on an ``inside``
+    leaf the natural extension of phi_u(z, Kz) intersected with its mean-value form (forward-mode
+    gradient in z, domains checked) lies in [-u_bar, u_bar]."""
+
+    def __init__(self, data: Any) -> None:
+        if not isinstance(data, dict):
+            raise CheckFailure("structure", "certificate: expected a JSON object")
+        self.d, self.n = data, len(data.get("A") or [])
+        n = self.n
+        if n < 1:
+            raise CheckFailure("structure", "A: expected an n x n matrix")
+        self.A, self.B = mat(data.get("A"), n, n, "A"), mat(data.get("B"), n, 1, "B")
+        self.K, self.P = vec(data.get("K"), n, "K"), mat(data.get("P"), n, n, "P")
+        self.kappa, self.u_bar = num(data.get("kappa"), "kappa"), num(data.get("u_bar"), "u_bar")
+        self.u_scale = num(data.get("u_scale", Q(1)), "u_scale")
+        self.eps, self.level = num(data.get("epsilon"), "epsilon"), num(data.get("level"), "level")
+        if self.eps != 0 or data.get("epsilon_lower") is not None or self.u_scale <= 0 or self.u_bar <= 0:
+            raise CheckFailure("structure", "a direct certificate has epsilon 0, no epsilon_lower, u_bar and u_scale > 0")
+        self.net, self.lo, self.hi, self.system = _FlatNames(n), [], [], data.get("system")  # type: ignore[assignment]
+        if self.system is None:
+            raise CheckFailure("structure", "a direct certificate needs the system definition")
+        self._load_system()
+        self.beta = self.u_bar / self.u_scale
+
+    def enclose(self, box: list[tuple[Q, Q]], grad: bool, where: str) -> tuple[arb, tuple[arb, ...]]:
+        """phi_u(z, Kz) over the box (v = Kz: exact range, gradient K) and, if ``grad``, its
+        z-gradient; a possible domain violation fails the ``direct`` link."""
+        n, zero = self.n, (arb(0),) * self.n
+        env = {f"z{i + 1}": (ball(l, h), tuple(arb(int(i == j)) for j in range(n)) if grad else zero)
+               for i, (l, h) in enumerate(box)}
+        v = [sorted((k * l, k * h)) for k, (l, h) in zip(self.K, box)]
+        env["v"] = (ball(sum((a for a, _ in v), Q(0)), sum((b for _, b in v), Q(0))), tuple(map(exact, self.K)) if grad else zero)
+        try:
+            return evaluate(self.phi, env, n)
+        except CheckFailure as exc:
+            raise CheckFailure("direct", f"{where}: {str(exc).split(': ', 1)[-1]}") from None
+
+    def check_direct(self) -> int:
+        proof = self.d.get("proof") or {}
+        root, tree, n, ub = proof.get("direct_root") or {}, proof.get("direct_tree"), self.n, exact(self.u_bar)
+        lo0, hi0 = vec(root.get("lower"), n, "proof.direct_root.lower"), vec(root.get("upper"), n, "proof.direct_root.upper")
+        for i in range(n):
+            if not (lo0[i] <= 0 <= hi0[i] and min(lo0[i] ** 2, hi0[i] ** 2) >= self.level * self.Pinv[i][i]):
+                raise CheckFailure("direct", f"proof.direct_root does not contain E(P, level) along z{i + 1}")
+        if not isinstance(tree, list):
+            raise CheckFailure("direct", "proof.direct_tree: expected a pre-order list")
+        stack, pos = [(lo0, hi0)], 0
+        while stack:
+            if pos >= len(tree):
+                raise CheckFailure("direct", "proof.direct_tree ends before the root box is tiled")
+            (lo, hi), t, where = stack.pop(), tree[pos], f"proof.direct_tree[{pos}]"
+            pos += 1
+            box = list(zip(lo, hi))
+            if isinstance(t, Q) and t.denominator == 1 and 0 <= t < n:
+                i = int(t)
+                left, right = hi[:], lo[:]
+                left[i] = right[i] = (lo[i] + hi[i]) / 2
+                stack += [(right, hi), (lo, left)]  # left child next (pre-order)
+            elif isinstance(t, dict) and t.get("kind") == "outside":
+                z0 = vec(t.get("z0"), n, f"{where}.z0")
+                g = [2 * sum((self.P[i][j] * z0[j] for j in range(n)), Q(0)) for i in range(n)]
+                low = sum((min(gi * l, gi * h) for gi, (l, h) in zip(g, box)), Q(0)) - quad(z0, self.P)
+                if not low > self.level:
+                    raise CheckFailure("direct", f"{where}: outside leaf: tangent bound {float(low)} does not exceed the level")
+            elif isinstance(t, dict) and t.get("kind") == "inside":
+                nat, d = self.enclose(box, True, where)
+                if not (nat >= -ub and nat <= ub):  # natural extension too wide: the mean-value form
+                    mv, _ = self.enclose([((l + h) / 2,) * 2 for l, h in box], False, where)
+                    for di, (l, h) in zip(d, box):
+                        mv += di * ball((l - h) / 2, (h - l) / 2)
+                    if not ((nat >= -ub or mv >= -ub) and (nat <= ub or mv <= ub)):
+                        where += f" (box {[(float(l), float(h)) for l, h in box]})"
+                        raise CheckFailure("direct", f"{where}: inside leaf: |phi_u| may exceed u_bar")
+            else:
+                raise CheckFailure("direct", f"{where}: expected a split dimension or an inside/outside leaf")
+        if pos != len(tree):
+            raise CheckFailure("direct", "proof.direct_tree has entries after the root box is tiled")
+        return sum(1 for t in tree if isinstance(t, dict))
+
+    def violates(self, z: list[Q]) -> bool:
+        """|phi_u(z, Kz)| >= u_bar certainly (a point where phi_u may be undefined does not count)."""
+        try:
+            u, _ = self.enclose([(v, v) for v in z], False, "level_upper.point")
+        except CheckFailure:
+            return False
+        return bool(u >= exact(self.u_bar) or u <= -exact(self.u_bar))
+
+
+def _check_direct(data: dict[str, Any]) -> dict[str, Any]:
+    cert = DirectCertificate(data)
+    status = data.get("status")
+    if status == "inconclusive":
+        return {"status": "inconclusive", "checked": False}
+    if status != "verified":
+        raise CheckFailure("structure", f"status: a direct certificate is verified or inconclusive, found {status!r}")
+    cert.check_gain()
+    cert.check_bound()  # the workspace checks are vacuous here: a direct certificate has none
+    leaves = cert.check_direct()
+    cert.check_witnesses()
+    return {"status": "verified", "checked": True, "method": "direct", "direct_leaves": leaves}
+
+
 def check_certificate(data: Any) -> dict[str, Any]:
     """Check every link; returns a summary, raises :class:`CheckFailure` at the first failing link.
 
@@ -612,6 +731,8 @@ def check_certificate(data: Any) -> dict[str, Any]:
 
 
 def _check(data: Any) -> dict[str, Any]:
+    if isinstance(data, dict) and data.get("method") == "direct":
+        return _check_direct(data)
     cert = Certificate(data)
     status = data.get("status")
     if status == "inconclusive":

@@ -20,7 +20,7 @@ except ImportError as exc:  # pragma: no cover
 
 INF = highspy.kHighsInf
 #: Iteration cap of HiGHS's QP solver per solve (the small QPs here need at most a few hundred).
-QP_ITERATION_LIMIT = 20000
+QP_ITERATION_LIMIT = 2000
 
 
 def _swallow_banner() -> None:
