@@ -195,8 +195,12 @@ def cmd_level(args: argparse.Namespace) -> int:
     results = {}
     for m in methods:
         if m == "scip":
-            from .milp.scip import level_scip
-
+            try:
+                from .milp.scip import level_scip, scip_available
+            except ImportError as exc:  # pragma: no cover - depends on the install
+                raise InputError(f"--method scip: {exc}") from None
+            if not scip_available():
+                raise InputError("--method scip: pyscipopt is not installed (pip install 'flatcert[scip]')")
             results[m] = level_scip(problem)
         else:
             results[m] = (level_qp if m == "qp" else level_miqp)(problem)
@@ -251,8 +255,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     elif result["status"] == "refuted":
         print("VALID REFUTATION: the certificate's counterexample re-evaluates as one")
     else:
-        print(f"VALID: every link holds (epsilon box tree: {result['epsilon_leaves']} leaves, "
-              f"inclusion tree: {result['inclusion_leaves']} leaves) in {result['seconds']:.2f} s")
+        trees = ", ".join(f"{k.replace('_leaves', '').replace('_', ' ')} tree: {v} leaves"
+                          for k, v in result.items() if k.endswith("_leaves"))
+        print(f"VALID: every link holds ({trees}) in {result['seconds']:.2f} s")
     return EXIT_INCONCLUSIVE if result["status"] == "inconclusive" else EXIT_OK
 
 
