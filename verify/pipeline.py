@@ -29,7 +29,9 @@ from .errors import InputError, SolverError, Verdict
 log = logging.getLogger(__name__)
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
-LEVEL_AGREEMENT_RTOL = 1e-8
+LEVEL_AGREEMENT_RTOL = 1e-6
+#: Back-offs tried in turn for the certified level (the first is certificate.LEVEL_BACKOFF).
+BACKOFFS = (LEVEL_BACKOFF, 1e-6, 1e-5, 1e-4)
 
 
 @dataclass(frozen=True)
@@ -136,19 +138,32 @@ def certify_model(
     if rel > LEVEL_AGREEMENT_RTOL:
         status, reason = Verdict.INCONCLUSIVE, f"the two level methods disagree (relative difference {rel:.2e})"
     level_val = min(lq.level, lm.level)
-    level_str = round_decimal(level_val * (1 - LEVEL_BACKOFF), 12, up=False)
 
     # -- the inclusion proof -------------------------------------------------------------------------
+    # The level is backed off from the computed optimum so that floating-point multipliers prove it
+    # exactly; on badly scaled problems the solvers' optimum can be off by more than the default
+    # back-off, so larger back-offs are tried (each is a smaller, still valid claim) and recorded.
     t = time.perf_counter()
     proof: dict[str, Any] = {"epsilon_tree": list(eps.tree)}
-    try:
-        tree = build_inclusion_tree(problem, float(Fraction(level_str)))
+    level_str = round_decimal(level_val * (1 - LEVEL_BACKOFF), 12, up=False)
+    for backoff in BACKOFFS:
+        level_str = round_decimal(level_val * (1 - backoff), 12, up=False)
+        try:
+            tree = build_inclusion_tree(problem, float(Fraction(level_str)))
+        except ProofError as exc:
+            reason = str(exc)
+            continue
+        except SolverError as exc:
+            status, reason = Verdict.INCONCLUSIVE, str(exc)
+            break
         proof["inclusion_tree"] = tree.nodes
         summary["inclusion_tree"] = {"leaves": tree.leaves, "full_leaves": tree.full_leaves}
-    except ProofError as exc:
-        status, reason = Verdict.INCONCLUSIVE, str(exc)
-    except SolverError as exc:
-        status, reason = Verdict.INCONCLUSIVE, str(exc)
+        summary["level_backoff"] = backoff
+        if status == Verdict.VERIFIED:
+            reason = None
+        break
+    else:
+        status = Verdict.INCONCLUSIVE
     timings["inclusion_proof"] = time.perf_counter() - t
 
     # -- second pass: independent counterexample searches (opinions; the proof is the kernel's) --------

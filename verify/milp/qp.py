@@ -6,6 +6,7 @@ Only this subpackage imports highspy; callers get plain :class:`QPResult` values
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from numpy.typing import ArrayLike
 
@@ -100,8 +101,17 @@ class QPModel:
         m, N = A.shape if A.size else (0, len(col_lower))
         self.n_cols = N
         self._A = A if m else np.zeros((0, N))
-        self._Q = None if Q is None else np.asarray(Q, dtype=float)
-        self._c = np.zeros(N) if c is None else np.asarray(c, dtype=float)
+        # The objective is scaled to unit size inside the solver (HiGHS's optimality tolerances
+        # are absolute: a P of order 1e-6 otherwise costs digits in the duals); values and duals
+        # are scaled back, so callers never see it.
+        Qa = None if Q is None else np.asarray(Q, dtype=float)
+        ca = np.zeros(N) if c is None else np.asarray(c, dtype=float)
+        mag = float(np.max(np.abs(Qa))) if Qa is not None and Qa.size else float(np.max(np.abs(ca), initial=0.0))
+        self._scale = mag if mag > 0 and math.isfinite(mag) else 1.0
+        self._Q = None if Qa is None else Qa / self._scale
+        self._c = ca / self._scale
+        Q = self._Q
+        c = self._c
         self.fallbacks = 0
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
@@ -234,10 +244,11 @@ class QPModel:
                 duals[i] += z[n_eq + k_in]
                 k_in += 1
         value = float(0.5 * x @ Pm @ x + self._c @ x)
-        return QPResult("optimal", value, x, duals)
+        return QPResult("optimal", value * self._scale, x, duals * self._scale)
 
     def set_cost(self, c: ArrayLike) -> None:
-        c = np.asarray(c, dtype=float)
+        c = np.asarray(c, dtype=float) / self._scale
+        self._c = c
         self._h.changeColsCost(c.size, np.arange(c.size, dtype=np.int32), c)
 
     def solve(self) -> QPResult:
@@ -266,8 +277,8 @@ class QPModel:
             return QPResult(status, float("nan"), None)
         sol = h.getSolution()
         x = np.array(sol.col_value, dtype=float)
-        duals = np.array(sol.row_dual, dtype=float) if sol.dual_valid else None
-        return QPResult(status, float(h.getInfo().objective_function_value), x, duals)
+        duals = np.array(sol.row_dual, dtype=float) * self._scale if sol.dual_valid else None
+        return QPResult(status, float(h.getInfo().objective_function_value) * self._scale, x, duals)
 
 
 def solve_qp(
