@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: test test-slow test-all certify bench lint typecheck clean
+.PHONY: test test-slow test-all certify proofs bench lint typecheck clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,9 +31,19 @@ certify: $(STAMP)
 	@$(BIN)/verify check proofs/quad1d.json; rc=$$?; \
 	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
 
+## the other shipped certificates (FMPC terminal set, paper configuration, direct baseline)
+proofs: $(STAMP)
+	$(BIN)/verify certify quad1d --gain fmpc --out proofs/quad1d_fmpc.json
+	$(BIN)/verify certify quad1d --config paper --out proofs/quad1d_paper.json
+	$(BIN)/verify certify quad1d --method direct --out proofs/quad1d_direct.json
+
 bench: $(STAMP)
 	$(BIN)/python bench/bench_regions.py
 	$(BIN)/python bench/bench_milp.py
+	$(BIN)/python bench/bench_level.py
+	$(BIN)/python bench/bench_errorbound.py
+	$(BIN)/python bench/bench_direct.py
+	$(BIN)/python bench/bench_control.py
 
 typecheck: $(STAMP)
 	$(BIN)/python -m pip install -q mypy

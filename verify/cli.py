@@ -356,9 +356,12 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--json", action="store_true")
     ce.set_defaults(func=cmd_certify)
 
+    from .control.cli import add_simulate_parser
+
+    add_simulate_parser(sub)
+
     for name, issue, helptext in (
         ("audit", "issue 6", "audit of a trained network"),
-        ("simulate", "issue 5", "closed-loop simulation with timing"),
         ("report", "issue 6", "HTML certificate report"),
     ):
         s = sub.add_parser(name, help=f"{helptext} (not implemented yet: {issue})")

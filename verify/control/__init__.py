@@ -1,0 +1,51 @@
+"""Controllers that use a certificate, and the closed-loop simulation (paper Sections 3.2 and 4.2).
+
+Each controller has ``reset(x0)`` (raises :class:`NotApplicableError` when it does not apply),
+``step(x) -> u`` (the timed call), ``diagnostics()`` and ``settings()``:
+
+- :class:`CLFController` (:mod:`.clf`): minimally invasive CLF-QP, closed form, inside X_K only;
+- :class:`ERG` (:mod:`.erg`): explicit reference governor, plain scalar arithmetic in the hot path;
+- :class:`FMPC` (:mod:`.fmpc`): flatness-based MPC with the certified terminal set (casadi + IPOPT);
+- :class:`QMPC` (:mod:`.qmpc`): quasi-infinite-horizon nonlinear MPC (Chen and Allgöwer 1998).
+
+:func:`simulate` / :func:`run` (:mod:`.simulate`) drive them against the true nonlinear plant;
+:mod:`.cli` holds the ``verify simulate`` subcommand. casadi is imported only by the MPCs (the
+optional ``control`` extra).
+"""
+
+import importlib
+
+_EXPORTS = {
+    "CertificateData": "base", "Controller": "base", "FastModel": "base", "NotApplicableError": "base",
+    "default_certificate_path": "base", "read_certificate": "base",
+    "CLFController": "clf", "ERG": "erg", "FMPC": "fmpc", "QMPC": "qmpc",
+    "CASES": "simulate", "CONTROLLERS": "constants", "SimulationResult": "simulate",
+    "build_controller": "simulate", "run": "simulate", "simulate": "simulate",
+}
+
+
+def __getattr__(name: str) -> object:
+    """Lazy exports (PEP 562): scipy and casadi load only when a controller is used."""
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "CASES",
+    "CONTROLLERS",
+    "ERG",
+    "FMPC",
+    "QMPC",
+    "CLFController",
+    "CertificateData",
+    "Controller",
+    "FastModel",
+    "NotApplicableError",
+    "SimulationResult",
+    "build_controller",
+    "default_certificate_path",
+    "read_certificate",
+    "run",
+    "simulate",
+]

@@ -1,0 +1,179 @@
+r"""Minimally invasive CLF control (paper Section 3.2.1, eq:CLFgeneral), solved in closed form.
+
+With :math:`z = \phi_x^{-1}(x)` and the certified :math:`P`, the CLF (eq:CLF_original) is
+:math:`V_x(x) = z^\top P z`, its gradient by the chain rule (the corrected form of METHOD.md)
+
+.. math::
+
+    \nabla V_x(x) = D(\phi_x^{-1})(x)^\top (P + P^\top)\, \phi_x^{-1}(x),
+
+and the controller solves, at each sample,
+
+.. math::
+
+    u = \arg\min_{|u| \le \bar u} (u - u_d(x))^2 \quad \text{s.t.}\quad a(x) + b(x)\,u \le -\kappa V_x(x),
+    \qquad a = \nabla V_x^\top f(x),\ b = \nabla V_x^\top g(x),
+
+with :math:`u_d(x) = \phi_u(z, K_{lqr} z)`. One variable: the feasible set is the interval
+:math:`[-\bar u, \bar u]` intersected with the half-line :math:`b u \le -\kappa V - a`, and the
+minimiser is :math:`u_d` clipped to it (exact; no QP solver). Inside the certified set
+:math:`X_K = \{V_x \le c\}` the nominal law :math:`\mu_K(x) = \phi_u(z, Kz)` is feasible
+(:math:`|\mu_K| \le \bar u` by the certificate, and :math:`\dot V \le -\kappa V` by the decay
+condition), so the interval is non-empty there; if floating point ever finds it empty the controller
+applies :math:`\mu_K(x)` and counts a *fallback*.
+
+Outside :math:`X_K` there is no guarantee: :meth:`CLFController.reset` refuses a start with
+:math:`V_x(x_0) > c` (:class:`~verify.control.base.NotApplicableError`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import DomainError, InputError
+from ..model import FlatModel
+from ..model.spec import FLAT_INPUT
+from ._compile import CodeWriter, compile_function
+from .base import (
+    CertificateData,
+    FastModel,
+    NotApplicableError,
+    linear_form_source,
+    quadratic_form_source,
+)
+
+__all__ = ["PAPER_K_LQR", "CLFController"]
+
+#: The paper's desired-input gain (Section 4.2): u_d = phi_u(z, K_lqr z).
+PAPER_K_LQR = (-3.2, -5.5, -4.0)
+
+
+class CLFController:
+    """CLF-QP (eq:CLFgeneral) in closed form.
+
+    Parameters
+    ----------
+    model
+        The flat model.
+    certificate
+        A verified certificate: ``P``, ``K``, ``kappa`` and the level c of X_K.
+    K_desired
+        Gain of the desired input u_d = phi_u(z, K_desired z) (the paper's K_lqr; e.g. from
+        ``verify.gains.load_gain(model.folder, "lqr", A, B).K``).
+    kappa
+        Decay rate in the CLF constraint; default: the certificate's kappa.
+    """
+
+    name = "clf"
+
+    def __init__(self, model: FlatModel, certificate: CertificateData, *, K_desired: Sequence[float] | np.ndarray,
+                 kappa: float | None = None) -> None:
+        n = model.n
+        if certificate.n != n:
+            raise InputError(f"{certificate.where}: K has {certificate.n} entries, the model has n = {n}")
+        Kd = np.asarray(K_desired, dtype=float).reshape(-1)
+        if Kd.shape != (n,) or not np.all(np.isfinite(Kd)):
+            raise InputError(f"CLF: K_desired: expected {n} finite numbers, found {list(K_desired)}")
+        certificate.require_verified("the CLF controller")
+        self.model, self.cert = model, certificate
+        self.fast = FastModel(model)
+        self.P, self.K, self.Kd = certificate.P, certificate.K, Kd
+        self.kappa = certificate.kappa if kappa is None else float(kappa)
+        if not self.kappa > 0:
+            raise InputError(f"CLF: kappa: expected a positive number, found {self.kappa!r}")
+        self.c = certificate.level
+        self.u_bar = model.u_bar
+        self._kernel = self._build_kernel()
+        self._last: tuple[float, int, float, float] = (float("nan"), 0, float("nan"), float("nan"))
+        self.fallbacks = 0
+
+    def _build_kernel(self) -> Any:
+        m, fm, n = self.model, self.fast, self.model.n
+        w = CodeWriter()
+        z = [w.expr(e, fm.xenv) for e in m.phi_x_inv_exprs]
+        w.emit(f"_V = {quadratic_form_source(self.P, z)}")
+        S = self.P + self.P.T
+        wz = []
+        for i in range(n):
+            wz.append(w.assign(linear_form_source(S[i], z)))  # ((P + P') z)_i
+        J = [[w.expr(e, fm.xenv) for e in row] for row in m.phi_x_inv_jacobian_exprs]  # J[i][j] = dz_i/dx_j
+        grad = [w.assign(" + ".join(f"{J[i][j]} * {wz[i]}" for i in range(n))) for j in range(n)]
+        f = [w.expr(e, fm.xenv) for e in m.f_exprs]
+        g = [w.expr(e, fm.xenv) for e in m.g_exprs]
+        w.emit(f"_a = {' + '.join(f'{gr} * {fi}' for gr, fi in zip(grad, f))}")
+        w.emit(f"_b = {' + '.join(f'{gr} * {gi}' for gr, gi in zip(grad, g))}")
+        env = {nm: zi for nm, zi in zip(m.flat_names, z)}
+        env[FLAT_INPUT] = "_vd"
+        w.emit(f"_vd = {linear_form_source(self.Kd, z)}")
+        ud = w.expr(m.phi_u_expr, env)
+        ub = self.u_bar
+        w.emit(f"_s = {-self.kappa!r} * _V - _a")
+        w.emit(f"_lo = {-ub!r}")
+        w.emit(f"_hi = {ub!r}")
+        w.emit("if _b > 0.0:")
+        w.emit("    _q = _s / _b")
+        w.emit("    if _q < _hi:")
+        w.emit("        _hi = _q")
+        w.emit("elif _b < 0.0:")
+        w.emit("    _q = _s / _b")
+        w.emit("    if _q > _lo:")
+        w.emit("        _lo = _q")
+        w.emit("elif _s < 0.0:")
+        w.emit("    _lo = 1.0")
+        w.emit("    _hi = -1.0")
+        w.emit("if _lo > _hi:")
+        # fallback: the nominal law mu_K (feasible inside X_K in exact arithmetic)
+        env2 = {nm: zi for nm, zi in zip(m.flat_names, z)}
+        env2[FLAT_INPUT] = "_vk"
+        w2 = CodeWriter(prefix="_f")
+        mu = w2.expr(m.phi_u_expr, env2)
+        w.emit(f"    _vk = {linear_form_source(self.K, z)}")
+        for line in w2.lines:
+            w.emit("    " + line)
+        w.emit(f"    return {mu}, 1, _V, {ud}")
+        w.emit(f"_u = {ud}")
+        w.emit("if _u < _lo:")
+        w.emit("    _u = _lo")
+        w.emit("elif _u > _hi:")
+        w.emit("    _u = _hi")
+        w.emit(f"return _u, 0, _V, {ud}")
+        return compile_function("clf_step", fm.xargs, w.lines)
+
+    def V(self, x: Sequence[float]) -> float:
+        """V_x(x) = phi_x_inv(x)' P phi_x_inv(x)."""
+        return self.fast.V(self.P, x)
+
+    def reset(self, x0: Sequence[float]) -> None:
+        V0 = self.V(x0)
+        if not V0 <= self.c:
+            raise NotApplicableError(
+                f"CLF: V_x(x0) = {V0:.6g} is above the certified level {self.c:.6g}: x(0) is outside X_K, "
+                "where the CLF condition has no admissible input guaranteed"
+            )
+        self.fallbacks = 0
+        self._last = (float("nan"), 0, V0, float("nan"))
+
+    def step(self, x: Sequence[float]) -> float:
+        """The CLF-QP solution at x."""
+        try:
+            r = self._kernel(*x)
+        except (ValueError, ZeroDivisionError, OverflowError) as exc:
+            raise DomainError(f"CLF: a model map is undefined at x = {list(x)} ({exc})") from None
+        self._last = r
+        if r[1]:
+            self.fallbacks += 1
+        return r[0]  # type: ignore[no-any-return]
+
+    def diagnostics(self) -> dict[str, Any]:
+        _, fb, V, ud = self._last
+        return {"V": V, "u_d": ud, "fallback": bool(fb)}
+
+    def settings(self) -> dict[str, Any]:
+        return {
+            "solver": "closed form (one variable: u_d clipped to [-u_bar, u_bar] and the CLF half-line)",
+            "kappa": self.kappa, "K_desired": self.Kd.tolist(), "level": str(self.cert.level_exact),
+            "certificate": self.cert.summary(),
+        }
