@@ -434,10 +434,10 @@ def test_round_decimal(q: Fraction, digits: int, up: bool, expected: str) -> Non
 
 
 def test_exact_str() -> None:
-    assert eb._exact_str(Fraction(-16, 5)) == "-3.2"
-    assert eb._exact_str(Fraction(1, 3)) == "1/3"
-    assert eb._exact_str(Fraction(0)) == "0"
-    assert eb._exact_str(Fraction(5, 2)) == "2.5"
+    assert eb.exact_str(Fraction(-16, 5)) == "-3.2"
+    assert eb.exact_str(Fraction(1, 3)) == "1/3"
+    assert eb.exact_str(Fraction(0)) == "0"
+    assert eb.exact_str(Fraction(5, 2)) == "2.5"
 
 
 # ------------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from . import __version__
+from .exact import exact_str
 
 FORMAT = "flatcert-certificate/1"
 
@@ -25,23 +26,6 @@ FORMAT = "flatcert-certificate/1"
 LEVEL_BACKOFF = 1e-7
 #: level_upper witness: the optimum's point scaled by (1 + this) so that it violates exactly.
 UPPER_SCALE = 1e-9
-
-
-def exact_str(x: Fraction | int | str) -> str:
-    """An exact decimal string when the rational has one (denominator 2^a 5^b), else ``"p/q"``."""
-    q = Fraction(x)
-    d = q.denominator
-    for p in (2, 5):
-        while d % p == 0:
-            d //= p
-    if d != 1:
-        return f"{q.numerator}/{q.denominator}"
-    with localcontext() as ctx:
-        ctx.prec = 200
-        s = format(Decimal(q.numerator) / Decimal(q.denominator), "f")
-    if "." in s:
-        s = s.rstrip("0").rstrip(".")
-    return s or "0"
 
 
 def round_decimal(x: float, digits: int, *, up: bool) -> str:

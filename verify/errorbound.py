@@ -92,6 +92,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from flint import arb, ctx, fmpq
 
+from .exact import exact_str
 from .errors import DimensionError, DomainError, InputError, SolverError, Verdict
 from .model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
 from .model.spec import exact_number
@@ -363,22 +364,6 @@ def _exact(x: Any, where: str) -> Fraction:
     if isinstance(x, (str, Decimal)):
         return exact_number(str(x), where)
     raise InputError(f"{where}: expected a number, found {type(x).__name__}")
-
-
-def _exact_str(q: Fraction) -> str:
-    """An exact decimal string when q has one, else ``"p/q"``."""
-    d = q.denominator
-    for p in (2, 5):
-        while d % p == 0:
-            d //= p
-    if d != 1:
-        return f"{q.numerator}/{q.denominator}"
-    with localcontext() as c:
-        c.prec = 400
-        s = format(Decimal(q.numerator) / Decimal(q.denominator), "f")
-    if "." in s:
-        s = s.rstrip("0").rstrip(".")
-    return s or "0"
 
 
 def _round_decimal(q: Fraction, digits: int, *, up: bool) -> str:
@@ -1349,8 +1334,8 @@ def certify_epsilon(
         worst_lower=tuple(float(_fq(x)) for x in worst[1]),
         worst_upper=tuple(float(_fq(x)) for x in worst[2]),
         worst_bound=_float_up(U),
-        box_lower=tuple(_exact_str(x) for x in lo),
-        box_upper=tuple(_exact_str(x) for x in hi),
+        box_lower=tuple(exact_str(x) for x in lo),
+        box_upper=tuple(exact_str(x) for x in hi),
         inputs=tuple(model.network_inputs),
         target_ratio=float(target_ratio),
         evaluations=(n_float, n_rig),
@@ -1525,7 +1510,7 @@ def search_error_counterexample(
     _check_positive("max_boxes", max_boxes, integer=True)
     lo, hi = _box(model, lower, upper)
     _check_defined(model, lo, hi)
-    claimed_str = _exact_str(c_q)
+    claimed_str = exact_str(c_q)
     c_f = float(c_q)
     ev = _Evaluator(model, net)
     est = _Estimator(model)
