@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: test test-slow test-all certify proofs bench lint typecheck clean
+.PHONY: test test-slow test-all certify proofs report-check bench lint typecheck clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,12 @@ certify: $(STAMP)
 	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
 	@$(BIN)/verify check proofs/quad1d.json; rc=$$?; \
 	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
+	@$(BIN)/verify report proofs/quad1d.json --out reports/quad1d
+
+## render the report in headless Chromium (installs Debian's chromium if missing; not part of CI)
+report-check: $(STAMP)
+	@test -x /usr/bin/chromium || (apt-get update && apt-get install -y chromium)
+	$(BIN)/python -m pytest -m browser tests/report
 
 ## the other shipped certificates (FMPC terminal set, paper configuration, direct baseline)
 proofs: $(STAMP)

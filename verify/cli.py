@@ -297,14 +297,6 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return {Verdict.VERIFIED: EXIT_OK, Verdict.REFUTED: EXIT_REFUTED}.get(outcome.status, EXIT_INCONCLUSIVE)
 
 
-def _not_yet(issue: str) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        sys.stderr.write(f"verify {args.command}: not implemented yet ({issue}); nothing was computed\n")
-        return EXIT_BAD_INPUT
-
-    return run
-
-
 # ----------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
@@ -360,13 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_simulate_parser(sub)
 
-    for name, issue, helptext in (
-        ("audit", "issue 6", "audit of a trained network"),
-        ("report", "issue 6", "HTML certificate report"),
-    ):
-        s = sub.add_parser(name, help=f"{helptext} (not implemented yet: {issue})")
-        s.add_argument("rest", nargs=argparse.REMAINDER)
-        s.set_defaults(func=_not_yet(issue))
+    from .report.cli import add_audit_parser, add_report_parser
+
+    add_report_parser(sub)
+    add_audit_parser(sub)
     return p
 
 

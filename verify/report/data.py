@@ -1,0 +1,346 @@
+"""What a report is about: a certificate (or an audit) read into plain objects, and its box tree.
+
+:func:`subject_from_certificate` reads the certificate of contracts section 3 into a
+:class:`Subject`: the model rebuilt from ``system`` (so the report needs no model folder), the
+network, the gain, the workspace and the claimed numbers. :func:`decode_box_tree` turns the
+pre-order ``proof.epsilon_tree`` into its leaf boxes (the same walk as the kernel's, in floats:
+this is for drawing and statistics, the kernel re-checks the tree exactly).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..gains import Gain
+    from ..model import FlatModel
+    from ..network import ReluNetwork
+
+
+def _ro(a: Any) -> np.ndarray:
+    out = np.array(a, dtype=float, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def exact_number(x: Any, where: str) -> Fraction:
+    """A certificate number (JSON number, decimal string or ``"p/q"``) as an exact Fraction."""
+    if isinstance(x, bool):
+        raise InputError(f"{where}: expected a number, found {x!r}")
+    if isinstance(x, (int, Fraction)):
+        return Fraction(x)
+    if isinstance(x, float):
+        return Fraction(repr(x))
+    if isinstance(x, str):
+        try:
+            return Fraction(x.strip())
+        except (ValueError, ZeroDivisionError):
+            pass
+    raise InputError(f"{where}: expected a number (or a decimal string), found {x!r}")
+
+
+def _numbers(x: Any, where: str, n: int | None = None) -> list[Fraction]:
+    if not isinstance(x, list) or (n is not None and len(x) != n):
+        raise InputError(f"{where}: expected a list of {n if n is not None else 'some'} numbers")
+    return [exact_number(v, f"{where}[{i}]") for i, v in enumerate(x)]
+
+
+@dataclass(frozen=True)
+class BoxTree:
+    """The leaves of a pre-order bisection tree (``proof.epsilon_tree``).
+
+    Attributes
+    ----------
+    lower, upper
+        Leaf boxes (``leaves x d``), in pre-order.
+    depth
+        Depth of each leaf (number of bisections from the root).
+    splits
+        Number of splits along each input.
+    kinds
+        For trees whose leaves are objects (``proof.direct_tree``: ``{"kind": "inside"|"outside"}``),
+        each leaf's kind; empty for ``-1`` leaves.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    depth: np.ndarray
+    splits: np.ndarray
+    kinds: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "depth", "splits"):
+            object.__setattr__(self, name, _ro(getattr(self, name)))
+
+    @property
+    def leaves(self) -> int:
+        return int(self.depth.size)
+
+    @property
+    def max_depth(self) -> int:
+        return int(self.depth.max()) if self.depth.size else 0
+
+    def depth_histogram(self) -> dict[int, int]:
+        values, counts = np.unique(self.depth.astype(int), return_counts=True)
+        return {int(v): int(c) for v, c in zip(values, counts)}
+
+    def leaf_containing(self, x: Sequence[float]) -> int | None:
+        """Index of a leaf box that contains ``x`` (closed boxes), or None."""
+        xa = np.asarray(x, dtype=float)
+        hit = np.flatnonzero(np.all((self.lower <= xa) & (xa <= self.upper), axis=1))
+        return int(hit[0]) if hit.size else None
+
+
+def decode_box_tree(tree: Sequence[Any], lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray,
+                    *, where: str = "proof.epsilon_tree") -> BoxTree:
+    """Walk a pre-order bisection tree (an int = split at the midpoint along that input, lower half
+    first; ``-1`` or an object with a ``kind`` = leaf) over the box ``lower..upper``.
+
+    Raises
+    ------
+    InputError
+        A malformed tree (an entry that is neither -1 nor an input index, too short or too long).
+    """
+    lo0 = np.asarray(lower, dtype=float)
+    hi0 = np.asarray(upper, dtype=float)
+    d = lo0.size
+    if not isinstance(tree, (list, tuple)):
+        raise InputError(f"{where}: expected a pre-order list")
+    los: list[np.ndarray] = []
+    his: list[np.ndarray] = []
+    depths: list[int] = []
+    kinds: list[str] = []
+    splits = np.zeros(d, dtype=int)
+    stack = [(lo0, hi0, 0)]
+    pos = 0
+    while stack:
+        if pos >= len(tree):
+            raise InputError(f"{where}: ends before the box is tiled")
+        lo, hi, dep = stack.pop()
+        t = tree[pos]
+        pos += 1
+        if isinstance(t, Mapping) or (not isinstance(t, bool) and t == -1):
+            los.append(lo)
+            his.append(hi)
+            depths.append(dep)
+            if isinstance(t, Mapping):
+                kinds.append(str(t.get("kind")))
+            continue
+        if isinstance(t, bool) or not isinstance(t, (int, Fraction)) or int(t) != t or not 0 <= int(t) < d:
+            raise InputError(f"{where}[{pos - 1}]: expected -1 or a split dimension in 0..{d - 1}, found {t!r}")
+        i = int(t)
+        splits[i] += 1
+        m = 0.5 * (lo[i] + hi[i])
+        lo_r = lo.copy()
+        lo_r[i] = m
+        hi_l = hi.copy()
+        hi_l[i] = m
+        stack.append((lo_r, hi, dep + 1))
+        stack.append((lo, hi_l, dep + 1))
+    if pos != len(tree):
+        raise InputError(f"{where}: has entries after the box is tiled")
+    return BoxTree(np.array(los).reshape(-1, d), np.array(his).reshape(-1, d), np.array(depths), splits, tuple(kinds))
+
+
+@dataclass(frozen=True)
+class Subject:
+    """Everything a report shows, read from a certificate (or assembled by an audit).
+
+    ``gain``, ``level`` and the certificate-only fields are None for an audit without a gain;
+    ``model`` is None for an abstract problem (no ``system``). A ``"method": "direct"`` certificate
+    has no network and no workspace (``network`` None, ``lower``/``upper`` empty, epsilon 0): its
+    proof tree (``direct_tree``) covers the root box ``direct_root`` around E(P, level).
+    """
+
+    source: str
+    cert: Mapping[str, Any]
+    network: ReluNetwork | None
+    model: FlatModel | None
+    gain: Gain | None
+    lower: np.ndarray
+    upper: np.ndarray
+    u_bar: float
+    u_scale: float
+    epsilon: float | None
+    epsilon_exact: str | None
+    epsilon_lower: Mapping[str, Any] | None
+    level: float | None
+    level_exact: str | None
+    level_upper: Mapping[str, Any] | None
+    status: str | None
+    tree: BoxTree | None = None
+    certificate_path: str | None = None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+    method: str = "network"
+    direct_tree: BoxTree | None = None
+    direct_root: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lower", _ro(self.lower))
+        object.__setattr__(self, "upper", _ro(self.upper))
+
+    @property
+    def n(self) -> int | None:
+        if self.gain is not None:
+            return self.gain.n
+        return self.model.n if self.model is not None else None
+
+    @property
+    def direct(self) -> bool:
+        """A direct-method certificate (no network)."""
+        return self.method == "direct"
+
+    @property
+    def bound(self) -> float | None:
+        """The tightened bound ``u_bar/u_scale - epsilon`` (network output units)."""
+        return None if self.epsilon is None else self.u_bar / self.u_scale - self.epsilon
+
+    @property
+    def model_name(self) -> str:
+        m = self.cert.get("model")
+        return str(m) if m is not None else (self.model.name if self.model is not None else "(abstract problem)")
+
+    @property
+    def config(self) -> str | None:
+        s = self.cert.get("system")
+        if isinstance(s, Mapping) and s.get("config"):
+            return str(s["config"])
+        return self.model.config if self.model is not None else None
+
+    @property
+    def summary(self) -> Mapping[str, Any]:
+        s = self.cert.get("summary")
+        return s if isinstance(s, Mapping) else {}
+
+
+def read_certificate(path: str | Path) -> dict[str, Any]:
+    """Read a certificate file as plain JSON (numbers as floats/ints; strings kept)."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such certificate file")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not valid JSON ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{p}: expected a JSON object (a certificate)")
+    return data
+
+
+def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certificate",
+                             path: str | None = None) -> Subject:
+    """Read a certificate into a :class:`Subject` (raises :class:`InputError` naming the field)."""
+    from ..gains import Gain
+    from ..model import FlatModel
+    from ..network import ReluNetwork
+
+    direct = cert.get("method") == "direct"
+    required = ("u_bar", "epsilon", "K", "P", "kappa", "level") + (("system",) if direct else ("network", "workspace"))
+    for key in required:
+        if key not in cert:
+            raise InputError(f"{source}: missing key '{key}'")
+    net = None
+    lo: list[Fraction] = []
+    hi: list[Fraction] = []
+    if not direct:
+        net = ReluNetwork.from_dict(cert["network"], source=f"{source}.network")
+        ws = cert["workspace"]
+        if not isinstance(ws, Mapping) or "lower" not in ws or "upper" not in ws:
+            raise InputError(f"{source}.workspace: expected an object with 'lower' and 'upper'")
+        d = net.n_inputs
+        lo = _numbers(ws["lower"], f"{source}.workspace.lower", d)
+        hi = _numbers(ws["upper"], f"{source}.workspace.upper", d)
+    K = _numbers(cert["K"], f"{source}.K")
+    n = len(K)
+    P = cert["P"]
+    if not isinstance(P, list) or len(P) != n:
+        raise InputError(f"{source}.P: expected {n} rows of {n} numbers (n = len(K))")
+    P_exact = [_numbers(row, f"{source}.P[{i}]", n) for i, row in enumerate(P)]
+    kappa = exact_number(cert["kappa"], f"{source}.kappa")
+    gname = "certificate"
+    gkind = "preset"
+    gobj = cert.get("gain")
+    notes: tuple[str, ...] = ()
+    objective = ""
+    if isinstance(gobj, Mapping):
+        gname = str(gobj.get("name", gname))
+        notes = tuple(str(s) for s in gobj.get("notes", ()) or ())
+        objective = str(gobj.get("objective", ""))
+        gkind = str(gobj.get("kind", gkind))
+    from ..gains import GAIN_KINDS
+
+    gain = Gain(name=gname, kind=gkind if gkind in GAIN_KINDS else "preset", K_exact=tuple(K),
+                P_exact=tuple(tuple(r) for r in P_exact),
+                kappa_exact=kappa, objective=objective, notes=notes)
+    model = None
+    if cert.get("system") is not None:
+        model = FlatModel.from_dict(cert["system"], source=f"{source}.system", check=False)
+        if net is not None and tuple(model.network_inputs) != net.inputs:
+            raise InputError(f"{source}.network.inputs: expected {list(model.network_inputs)} (system.network_inputs), "
+                             f"found {list(net.inputs)}")
+    eps_q = exact_number(cert["epsilon"], f"{source}.epsilon")
+    lev_q = exact_number(cert["level"], f"{source}.level")
+    u_bar = exact_number(cert["u_bar"], f"{source}.u_bar")
+    u_scale = exact_number(cert.get("u_scale", 1), f"{source}.u_scale")
+    if u_bar <= 0 or u_scale <= 0:
+        raise InputError(f"{source}.u_bar: u_bar and u_scale must be positive")
+    tree = dtree = droot = None
+    proof = cert.get("proof")
+    if isinstance(proof, Mapping) and proof.get("epsilon_tree") is not None and not direct:
+        tree = decode_box_tree(proof["epsilon_tree"], [float(x) for x in lo], [float(x) for x in hi])
+    if direct and isinstance(proof, Mapping) and isinstance(proof.get("direct_root"), Mapping):
+        root = proof["direct_root"]
+        rlo = np.array([float(x) for x in _numbers(root.get("lower"), f"{source}.proof.direct_root.lower", n)])
+        rhi = np.array([float(x) for x in _numbers(root.get("upper"), f"{source}.proof.direct_root.upper", n)])
+        droot = (rlo, rhi)
+        if proof.get("direct_tree") is not None:
+            dtree = decode_box_tree(proof["direct_tree"], rlo, rhi, where="proof.direct_tree")
+    el = cert.get("epsilon_lower")
+    lu = cert.get("level_upper")
+    return Subject(
+        source=source, cert=cert, network=net, model=model, gain=gain,
+        lower=np.array([float(x) for x in lo]), upper=np.array([float(x) for x in hi]),
+        u_bar=float(u_bar), u_scale=float(u_scale),
+        epsilon=float(eps_q), epsilon_exact=str(cert["epsilon"]),
+        epsilon_lower=el if isinstance(el, Mapping) else None,
+        level=float(lev_q), level_exact=str(cert["level"]),
+        level_upper=lu if isinstance(lu, Mapping) else None,
+        status=str(cert.get("status")) if cert.get("status") is not None else None,
+        tree=tree, certificate_path=path, method="direct" if direct else "network", direct_tree=dtree,
+        direct_root=droot,
+    )
+
+
+def subject_from_audit(result: Any) -> Subject:
+    """A :class:`Subject` for an audit without a certificate (no gain, no level): the model, the
+    network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.AuditResult`)."""
+    from ..certificate import exact_str
+
+    model, net, eps = result.model_obj, result.network_obj, result.epsilon
+    lo_e, hi_e = model.workspace_exact
+    cert = {
+        "model": model.name,
+        "system": model.to_dict(),
+        "workspace": {"lower": [exact_str(v) for v in lo_e], "upper": [exact_str(v) for v in hi_e]},
+        "u_bar": exact_str(model.u_bar_exact),
+        "u_scale": exact_str(model.u_scale_exact),
+        "epsilon": eps.epsilon,
+        "summary": {"epsilon_certificate": {k: v for k, v in eps.to_dict().items() if k not in ("tree", "seconds")}},
+    }
+    lo, hi = model.workspace
+    return Subject(
+        source=str(result.network_path), cert=cert, network=net, model=model, gain=None,
+        lower=np.asarray(lo, dtype=float), upper=np.asarray(hi, dtype=float), u_bar=model.u_bar,
+        u_scale=model.u_scale, epsilon=float(Fraction(eps.epsilon)), epsilon_exact=eps.epsilon,
+        epsilon_lower=eps.epsilon_lower(), level=None, level_exact=None, level_upper=None, status=None,
+        tree=decode_box_tree(list(eps.tree), lo, hi),
+    )

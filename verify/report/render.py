@@ -1,0 +1,194 @@
+"""Writing a report directory: ``index.html`` with its PNG figures beside it.
+
+Everything is computed and drawn in a temporary directory next to the target; only when the page
+is complete are the files moved into place (no half-written report on an error), and stale
+``fig_*.png`` files of an earlier run are removed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from .analysis import Analysis, analyse
+from .data import Subject, read_certificate, subject_from_certificate
+
+logger = logging.getLogger(__name__)
+
+#: Names of the optional simulations file looked up beside the report directory.
+SIMULATION_FILES = ("simulations.json",)
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What was written: the page, the figures (file names), what was skipped and why, the kernel's
+    verdict (None when not run) and the timings (seconds per step)."""
+
+    index: Path
+    figures: tuple[str, ...]
+    skipped: Mapping[str, str]
+    kernel: Mapping[str, Any] | None
+    timings: Mapping[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": str(self.index), "figures": list(self.figures), "skipped": dict(self.skipped),
+                "kernel": None if self.kernel is None else dict(self.kernel), "timings": dict(self.timings)}
+
+
+def display_path(p: str | Path) -> str:
+    """A path as a user would type it: relative to the working directory when inside it."""
+    path = Path(p)
+    try:
+        rel = os.path.relpath(path.resolve(), Path.cwd().resolve())
+    except ValueError:  # pragma: no cover - other drive on Windows
+        return str(p)
+    return str(p) if rel.startswith("..") else rel
+
+
+def find_simulations(out_dir: Path) -> Path | None:
+    """``DIR/../simulations.json`` or ``DIR/simulations.json`` if one exists."""
+    for base in (out_dir.parent, out_dir):
+        for name in SIMULATION_FILES:
+            p = base / name
+            if p.is_file():
+                return p
+    return None
+
+
+def reproduce_commands(subject: Subject, out_dir: Path, *, audit_command: str | None = None) -> list[str]:
+    cmds: list[str] = []
+    if audit_command:
+        cmds.append(audit_command)
+    cert = subject.certificate_path
+    if cert is not None:
+        if subject.model is not None and subject.cert.get("model"):
+            gain = subject.gain.name if subject.gain is not None else None
+            cmd = f"verify certify {subject.cert['model']}"
+            if subject.config:
+                cmd += f" --config {subject.config}"
+            if gain and gain != "certificate":
+                cmd += f" --gain {gain}"
+            cmds.append(cmd + f" --out {cert}")
+        cmds.append(f"verify check {cert}")
+        cmds.append(f"verify report {cert} --out {display_path(out_dir)}")
+    return cmds
+
+
+def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None = None, check: bool = True,
+                 simulations: str | Path | None = None, audit: Mapping[str, Any] | None = None,
+                 audit_command: str | None = None, extra_files: Mapping[str, str] | None = None,
+                 analysis: Analysis | None = None, title: str | None = None, ray: Any = None) -> ReportResult:
+    """Compute, draw and write the report of ``subject`` into ``out_dir``.
+
+    Parameters
+    ----------
+    subject
+        From :func:`~verify.report.data.subject_from_certificate` (or an audit).
+    out_dir
+        The report directory (created; ``index.html`` and ``fig_*.png`` are replaced).
+    cert_text
+        The certificate's exact text, for the kernel's verdict (None: no certificate).
+    check
+        Run the kernel.
+    simulations
+        A simulations file for the controller comparison; default: ``out_dir/../simulations.json``
+        when it exists (the section is skipped otherwise).
+    audit
+        An audit's JSON object, shown in an audit section.
+    extra_files
+        ``{name: text}`` written beside the page (e.g. the audit JSON, the certificate).
+    analysis
+        A precomputed :class:`~verify.report.analysis.Analysis` (skips the computations).
+    title
+        The page title (default: "Certificate report: MODEL").
+    ray
+        A ray cast already computed for this model and gain (reused).
+    """
+    from . import figures as figs
+    from . import html as H
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a directory")
+    sims = Path(simulations) if simulations is not None else find_simulations(out)
+    if simulations is not None and not sims.is_file():  # type: ignore[union-attr]
+        raise InputError(f"--simulations: {sims}: no such file")
+    an = analysis if analysis is not None else analyse(subject, cert_text=cert_text, check=check, simulations=sims,
+                                                       ray=ray)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        written: list[str] = []
+        fig_html: dict[str, str] = {}
+        fig_skips: dict[str, str] = {}
+        for name, title_, fn in figs.FIGURES:
+            fname = f"fig_{name}.png"
+            t = time.perf_counter()
+            try:
+                with figs.style():
+                    caption = fn(subject, an, tmp / fname)
+            except figs.Skip as exc:
+                fig_skips[name] = str(exc)
+                continue
+            finally:
+                an.timings[f"figure_{name}"] = time.perf_counter() - t
+            written.append(fname)
+            fig_html[name] = H.figure_html(fname, title_, caption)
+        # the direct-method figures are not "missing" from a network certificate
+        fig_skips = {k: v for k, v in fig_skips.items() if not (k.startswith("direct") and not subject.direct)}
+        main_figs = [fig_html[k] for k in ("network", "zk", "zk_slices", "direct", "invariance", "multigains")
+                     if k in fig_html]
+        body = [
+            H.verdict_block(an, subject),
+            H.summary_section(subject, an),
+            H.audit_section(audit),
+            '<section id="figures"><h2>Figures</h2>' + "\n".join(main_figs) + "</section>" if main_figs else "",
+            H.epsilon_section(subject, an) + fig_html.get("epsilon", ""),
+            H.direct_section(subject) + fig_html.get("direct_tree", ""),
+            H.tightness_section(subject, an) + fig_html.get("tightness", ""),
+            H.invariance_section(subject, an),
+            H.multigains_section(subject, an),
+            H.controllers_section(subject, an, fig_html.get("controllers", "")),
+            H.reproduce_section(reproduce_commands(subject, out, audit_command=audit_command)),
+            H.versions_section(subject.cert.get("tools") if isinstance(subject.cert.get("tools"), Mapping) else None),
+            H.notes_section(an, {k: v for k, v in fig_skips.items() if k != "controllers" or an.simulations}),
+        ]
+        head = title or (f"Certificate report: {subject.model_name}" + (f" ({subject.config})" if subject.config else ""))
+        (tmp / "index.html").write_text(H.page(head, body), encoding="utf-8")
+        for name, text in (extra_files or {}).items():
+            (tmp / name).write_text(text, encoding="utf-8")
+        out.mkdir(parents=True, exist_ok=True)
+        for old in out.glob("fig_*.png"):
+            old.unlink()
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    an.timings["total"] = time.perf_counter() - t0
+    logger.info("report written to %s in %.1f s", out, an.timings["total"])
+    return ReportResult(index=out / "index.html", figures=tuple(written), skipped={**an.skipped, **fig_skips},
+                        kernel=an.kernel, timings=dict(an.timings))
+
+
+def report_certificate(cert_path: str | Path, out_dir: str | Path, *, check: bool = True,
+                       simulations: str | Path | None = None) -> ReportResult:
+    """``verify report CERT --out DIR``: read the certificate, run the kernel, write the report."""
+    p = Path(cert_path)
+    data = read_certificate(p)
+    text = p.read_text(encoding="utf-8")
+    shown = display_path(p)
+    subject = subject_from_certificate(data, source=str(p), path=shown)
+    return write_report(subject, out_dir, cert_text=text, check=check, simulations=simulations)
+
+
+def figure_names(result: ReportResult) -> Sequence[str]:
+    return result.figures
