@@ -13,21 +13,29 @@ Each controller has ``reset(x0)`` (raises :class:`NotApplicableError` when it do
 optional ``control`` extra).
 """
 
-import importlib
+from .base import (
+    CertificateData,
+    Controller,
+    FastModel,
+    NotApplicableError,
+    default_certificate_path,
+    read_certificate,
+)
+from .clf import CLFController
+from .constants import CONTROLLERS
+from .erg import ERG
+from .simulate import CASES, SimulationResult, build_controller, run, simulate
 
-_EXPORTS = {
-    "CertificateData": "base", "Controller": "base", "FastModel": "base", "NotApplicableError": "base",
-    "default_certificate_path": "base", "read_certificate": "base",
-    "CLFController": "clf", "ERG": "erg", "FMPC": "fmpc", "QMPC": "qmpc",
-    "CASES": "simulate", "CONTROLLERS": "constants", "SimulationResult": "simulate",
-    "build_controller": "simulate", "run": "simulate", "simulate": "simulate",
-}
 
+def __getattr__(name: str) -> object:  # the MPCs import casadi: load them on first use
+    if name == "FMPC":
+        from .fmpc import FMPC
 
-def __getattr__(name: str) -> object:
-    """Lazy exports (PEP 562): scipy and casadi load only when a controller is used."""
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        return FMPC
+    if name == "QMPC":
+        from .qmpc import QMPC
+
+        return QMPC
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

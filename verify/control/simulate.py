@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..errors import DomainError, InputError
 from .base import Controller, FastModel
@@ -172,6 +171,8 @@ def _loop(controller: Controller, rhs: Callable[..., list[float]], x: list[float
           us: np.ndarray, cs: np.ndarray, trace: dict[str, list[Any]], steps: int, dt: float,
           rtol: float, atol: float, every: int, progress: Callable[[float], None] | None,
           perf: Callable[[], float]) -> None:
+    from scipy.integrate import solve_ivp  # imported here: building the CLI must not load scipy
+
     for k in range(steps):
         t0 = perf()
         u = controller.step(x)
