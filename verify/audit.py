@@ -295,8 +295,8 @@ class ClaimOutcome:
         order inside the workspace, ``error`` a rigorous lower bound of the error there (rounded
         down to a double) and ``error_float`` the plain floating-point re-evaluation.
     proof
-        How the claim was proven: ``{"kind": "box_tree", ...}`` (kernel re-checked) or
-        ``{"kind": "milp_partition", ...}``.
+        How the claim was proven: ``{"kind": "box_tree", ...}``, re-checked by the kernel (a claim
+        that only the floating-point MILP search supports is reported as inconclusive).
     reason
         One line.
     refined
@@ -423,10 +423,11 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
         if cx is not None:
             return done(Verdict.REFUTED, f"MILP search: error {cx['error']:.9g} > {c_str}", cx, refined=refined)
     if search.status == "verified":
-        proof = {"kind": "milp_partition", "claimed": c_str, "boxes": search.boxes, "milps": search.milps,
-                 "upper": search.upper, "reason": search.reason,
-                 "note": "closed by LP/MILP relaxation bounds with margins (floating-point solver), not by a kernel box tree"}
-        return done(Verdict.VERIFIED, f"MILP search: {search.reason}", proof=proof, refined=refined)
+        # the MILP search rests on floating-point solver bounds: a second opinion, not a proof, so
+        # the claim stays undecided until a kernel-checkable box tree closes it
+        return done(Verdict.INCONCLUSIVE, f"no counterexample: the MILP search bounds the error by {search.upper} "
+                    f"<= {c_str} in floating point, but no kernel-checked box tree reached the claim within the budget",
+                    refined=refined)
     return done(Verdict.INCONCLUSIVE, f"undecided: witness error {lower:.9g} <= claim {c_str} < certified bound "
                 f"{best.epsilon}; MILP search: {search.reason or search.status}", refined=refined)
 
