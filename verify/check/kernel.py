@@ -185,11 +185,59 @@ def parse_expr(src: str, names: dict[str, Any], where: str, defs: dict[str, str]
     return go(tree)
 
 
+_CONST: dict[tuple[Q, int], arb] = {}
+
+
+def constant(q: Q) -> arb:
+    """``exact(q)`` memoised per working precision (constants recur in every evaluation)."""
+    key = (q, ctx.prec)
+    c = _CONST.get(key)
+    if c is None:
+        c = _CONST[key] = exact(q)
+    return c
+
+
+def value(e: Any, env: dict[str, arb]) -> arb:
+    """Value enclosure only (no gradient) over the balls in ``env``; the same domain checks as
+    :func:`evaluate`, which it mirrors (and is tested against)."""
+    tag = e[0]
+    if tag == "num":
+        return constant(e[1])
+    if tag == "var":
+        return env[e[1]]
+    if tag == "neg":
+        return -value(e[1], env)
+    if tag == "pow":
+        v = value(e[1], env)
+        r = arb(1)
+        for _ in range(e[2]):
+            r = r * v
+        return r
+    if tag in ("add", "sub", "mul", "div"):
+        a, b = value(e[1], env), value(e[2], env)
+        if tag == "add":
+            return a + b
+        if tag == "sub":
+            return a - b
+        if tag == "mul":
+            return a * b
+        if not (b > 0 or b < 0):
+            raise CheckFailure("epsilon", "phi_u may be undefined: a denominator may vanish on a box")
+        return a / b
+    if tag == "call":
+        return _apply(e[1], value(e[2], env))[0]
+    return _bad(e)
+
+
+def _bad(e: Any) -> arb:  # pragma: no cover - parse_expr admits only the tags above
+    raise CheckFailure("structure", f"unknown expression node {e[0]!r}")
+
+
 def evaluate(e: Any, env: dict[str, tuple[arb, tuple[arb, ...]]], nd: int) -> tuple[arb, tuple[arb, ...]]:
     """Value and gradient enclosures (forward mode) over the balls in ``env``; checks domains."""
     tag = e[0]
     if tag == "num":
-        return exact(e[1]), (arb(0),) * nd
+        return constant(e[1]), (arb(0),) * nd
     if tag == "var":
         return env[e[1]]
     if tag == "neg":
@@ -219,8 +267,13 @@ def evaluate(e: Any, env: dict[str, tuple[arb, tuple[arb, ...]]], nd: int) -> tu
             raise CheckFailure("epsilon", "phi_u may be undefined: a denominator may vanish on a box")
         q = a / b
         return q, tuple((x - q * y) / b for x, y in zip(ga, gb))
-    f = e[1]
     a, ga = evaluate(e[2], env, nd)
+    v, d = _apply(e[1], a)
+    return v, tuple(d * x for x in ga)
+
+
+def _apply(f: str, a: arb) -> tuple[arb, arb]:
+    """Enclosures of f(a) and f'(a) over the ball ``a``, after checking f's domain on all of it."""
 
     def need(ok: bool, what: str) -> None:
         if not ok:
@@ -255,7 +308,7 @@ def evaluate(e: Any, env: dict[str, tuple[arb, tuple[arb, ...]]], nd: int) -> tu
         raise CheckFailure("structure", f"unknown function {f}")
     if not v.is_finite():
         raise CheckFailure("epsilon", f"phi_u enclosure not finite at {f}")
-    return v, tuple(d * x for x in ga)
+    return v, d
 
 
 # ---------------------------------------------------------------- the network ----------------
@@ -437,6 +490,9 @@ class Certificate:
 
     def target(self, box: list[tuple[Q, Q]], grad: bool) -> tuple[arb, tuple[arb, ...]]:
         nd = len(box)
+        if not grad:
+            us = constant(self.u_scale)
+            return value(self.phi, {n: ball(l, h) for n, (l, h) in zip(self.net.inputs, box)}) / us, ()
         env = {}
         for i, (name, (l, h)) in enumerate(zip(self.net.inputs, box)):
             g = tuple(arb(int(i == j)) for j in range(nd)) if grad else (arb(0),) * nd
