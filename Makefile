@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: test test-slow test-all certify proofs report-check bench lint typecheck clean
+.PHONY: test test-slow test-all certify proofs simulations report-check bench lint typecheck clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,11 @@ certify: $(STAMP)
 	@$(BIN)/verify check proofs/quad1d.json; rc=$$?; \
 	  if [ $$rc -eq 2 ] || [ $$rc -gt 3 ]; then exit $$rc; fi
 	@$(BIN)/verify report proofs/quad1d.json --out reports/quad1d
+
+## closed-loop runs of every controller on both cases, for the report's controller section
+simulations: $(STAMP)
+	$(BIN)/python bench/simulations.py --out reports/simulations.json
+	$(BIN)/verify report proofs/quad1d.json --out reports/quad1d
 
 ## render the report in headless Chromium (installs Debian's chromium if missing; not part of CI)
 report-check: $(STAMP)
