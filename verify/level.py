@@ -371,13 +371,58 @@ def _layer_bounds(problem: LevelProblem, cap: float) -> list[tuple[np.ndarray, n
     return layers
 
 
+def _ray_incumbent(problem: LevelProblem, *, directions: int = 512, seed: int = 0,
+                   steps: int = 40) -> tuple[float, np.ndarray, dict[str, Any]] | None:
+    """A violating point found by casting rays from the origin (forward passes only, no use of
+    the region enumeration): along each direction, the smallest scale at which the network leaves
+    the tightened bound inside the workspace, by bisection. Its z'Pz is an upper bound on the level
+    (an incumbent) that lets the branch and bound intersect neuron bounds with a smaller ellipsoid."""
+    rng = np.random.default_rng(seed)
+    n, T, beta = problem.n, problem.T, problem.bound
+    L = np.linalg.cholesky(np.linalg.inv(problem.P))
+    D = rng.normal(size=(directions, n))
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    Z = D @ L.T  # z'Pz = 1 on each row
+    X = Z @ T.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(X > 0, problem.upper / X, np.where(X < 0, problem.lower / X, np.inf))
+    t_face = np.min(up, axis=1)  # scale at which the ray leaves the workspace
+    ok = np.isfinite(t_face)
+    if not np.any(ok):
+        return None
+    Z, X, t_face = Z[ok], X[ok], t_face[ok]
+    out = np.abs(problem.network.forward(X * t_face[:, None])) >= beta
+    if not np.any(out):
+        return None
+    Z, X, hi = Z[out], X[out], t_face[out]
+    lo = np.zeros_like(hi)
+    for _ in range(steps):
+        mid = (lo + hi) / 2
+        bad = np.abs(problem.network.forward(X * mid[:, None])) >= beta
+        hi = np.where(bad, mid, hi)
+        lo = np.where(bad, lo, mid)
+    k = int(np.argmin(hi))
+    z = Z[k] * hi[k]
+    y = float(problem.network.forward(T @ z))
+    if abs(y) < beta:  # bisection ends on the violating side; guard against rounding
+        return None
+    return float(z @ problem.P @ z), z, {"kind": "network", "sign": 1 if y > 0 else -1, "source": "ray"}
+
+
 def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_limit: int = 200000) -> LevelResult:
-    """The level by exact branch and bound over the big-M encoding (eq:InvarianceMIQP)."""
+    """The level by exact branch and bound over the big-M encoding (eq:InvarianceMIQP).
+
+    The initial incumbent is the better of the closed-form workspace faces and a ray-cast violating
+    point (:func:`_ray_incumbent`); every optimum lies in the ellipsoid of the incumbent, which
+    tightens the big-M bounds and fixes many neurons before branching."""
     from .milp.qp import QPModel
 
     t0 = time.perf_counter()
     _check_origin(problem)
     best_val, best_z, best_active = _best_face(problem)
+    ray = _ray_incumbent(problem)
+    if ray is not None and ray[0] < best_val:
+        best_val, best_z, best_active = ray
     net, T, P, beta, n = problem.network, problem.T, problem.P, problem.bound, problem.n
     layers = _layer_bounds(problem, best_val)
     widths = [len(l) for l, _ in layers]
