@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import shlex
 import sys
 from collections.abc import Sequence
@@ -141,39 +140,8 @@ def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespac
 
 
 # ----------------------------------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
-    from ..cli import _Parser
-
-    p = _Parser(prog="verify", description="verify report / verify audit")
-    p.add_argument("-v", "--verbose", action="count", default=0)
-    p.add_argument("-q", "--quiet", action="store_true")
-    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
-    add_report_parser(sub)
-    add_audit_parser(sub)
-    return p
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``report`` or ``audit`` alone, with the error handling of ``verify.cli.main``."""
-    from ..errors import SolverError, VerifyError
+    """``verify.cli.main`` (the one entry point, with its error handling and exit codes)."""
+    from ..cli import main as verify_main
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help(sys.stderr)
-        return EXIT_BAD_INPUT
-    level = logging.ERROR if args.quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
-    logging.getLogger("verify").setLevel(level)
-    try:
-        return int(args.func(args))
-    except SolverError as exc:
-        sys.stderr.write(f"verify {args.command}: inconclusive: {str(exc).splitlines()[0]}\n")
-        return EXIT_INCONCLUSIVE
-    except VerifyError as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        sys.stderr.write(f"verify {args.command}: error: {msg}\n")
-        return EXIT_BAD_INPUT
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    return verify_main(argv)
