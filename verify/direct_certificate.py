@@ -36,7 +36,7 @@ import numpy as np
 
 from .certificate import assemble, exact_str, round_decimal
 from .errors import InputError, Verdict
-from .pipeline import CertifyOutcome
+from .pipeline import CertifyOutcome, load_model_and_gain
 
 log = logging.getLogger(__name__)
 
@@ -143,17 +143,11 @@ def certify_direct_model(
     """
     from .check import CheckFailure, check_certificate, load_exact
     from .direct import direct_level
-    from .gains import load_gain, validate_gain
-    from .model import load_model
 
     timings: dict[str, float] = {}
     lines: list[str] = []
     t0 = time.perf_counter()
-    model = load_model(model_name, config=config)
-    if model.folder is None:
-        raise InputError(f"model '{model_name}': no folder to load gains from")
-    gain = load_gain(model.folder, gain_name, model.A, model.B)
-    validate_gain(model.A, model.B, gain)
+    model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
     timings["load"] = time.perf_counter() - t0
     lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
                  f", gain {gain.name} ({gain.kind}), method direct (box tree on phi_u, no network)")

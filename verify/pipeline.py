@@ -14,16 +14,16 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from .certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, exact_str, round_decimal
+from .certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, round_decimal
 from .errors import InputError, SolverError, Verdict
 
 log = logging.getLogger(__name__)
@@ -46,6 +46,19 @@ def _point(z: np.ndarray) -> list[str]:
     return [repr(float(v)) for v in z]
 
 
+def load_model_and_gain(model_name: str, *, config: str | None, gain_name: str | None) -> tuple[Any, Any]:
+    """The model (with its configuration) and its gain preset, validated exactly."""
+    from .gains import load_gain, validate_gain
+    from .model import load_model
+
+    model = load_model(model_name, config=config)
+    if model.folder is None:
+        raise InputError(f"model '{model_name}': no folder to load gains from")
+    gain = load_gain(model.folder, gain_name, model.A, model.B)
+    validate_gain(model.A, model.B, gain)
+    return model, gain
+
+
 def certify_model(
     model_name: str,
     *,
@@ -61,24 +74,20 @@ def certify_model(
     from .check import CheckFailure, check_certificate, load_exact
     from .errorbound import certify_epsilon, search_error_counterexample
     from .inclusion import search_inclusion_counterexample
-    from .gains import load_gain, validate_gain
     from .level import LevelProblem, level_miqp, level_qp
-    from .model import load_model
     from .network import load_network
     from .proof import ProofError, build_inclusion_tree
 
     timings: dict[str, float] = {}
     lines: list[str] = []
     t0 = time.perf_counter()
-    model = load_model(model_name, config=config)
+    model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
     net_path = Path(network_path) if network_path else model.network_path
     if not net_path.is_file():
         raise InputError(f"{net_path}: no network file; run `verify train {model.name}` first")
     net = load_network(net_path, inputs=model.network_inputs)
     if net.inputs != tuple(model.network_inputs):
         raise InputError(f"{net_path}.inputs: expected {list(model.network_inputs)} (the model's network inputs), found {list(net.inputs)}")
-    gain = load_gain(model.folder, gain_name, model.A, model.B)
-    validate_gain(model.A, model.B, gain)
     timings["load"] = time.perf_counter() - t0
     lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
                  f", network {net.n_inputs}-{'-'.join(map(str, net.hidden_sizes))}-1 from {net_path.name}, gain {gain.name} ({gain.kind})")
