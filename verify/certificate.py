@@ -110,5 +110,7 @@ def assemble(
     return cert
 
 
-def point_str(z: np.ndarray, digits: int = 17) -> list[str]:
+def point_str(z: np.ndarray) -> list[str]:
+    """A point as the shortest decimals that read back as the same doubles (each denotes that
+    decimal exactly in a certificate)."""
     return [repr(float(v)) for v in z]

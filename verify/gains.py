@@ -351,10 +351,10 @@ def brunovsky(n: int) -> tuple[np.ndarray, np.ndarray]:
     """The chain of ``n`` integrators: ``A`` with ones on the superdiagonal, ``B = e_n`` (n x 1)."""
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
         raise InputError(f"n: expected a positive integer, found {n!r}")
-    A = np.eye(n, k=1)
-    B = np.zeros((n, 1))
-    B[-1, 0] = 1.0
-    return A, B
+    from .model import brunovsky as chain
+
+    A, B = chain(int(n))
+    return np.array(A), np.array(B)  # writable copies, as before
 
 
 def _check_ab(A: Any, B: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, round_decimal
+from .certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, point_str, round_decimal
 from .errors import InputError, SolverError, Verdict
 
 log = logging.getLogger(__name__)
@@ -40,10 +40,6 @@ class CertifyOutcome:
     status: Verdict
     lines: tuple[str, ...]
     timings: dict[str, float] = field(default_factory=dict)
-
-
-def _point(z: np.ndarray) -> list[str]:
-    return [repr(float(v)) for v in z]
 
 
 def load_model_and_gain(model_name: str, *, config: str | None, gain_name: str | None) -> tuple[Any, Any]:
@@ -184,7 +180,7 @@ def certify_model(
     lines.append(f"second pass (inclusion MILP search at the certified level): {search.status}")
     if search.status == "refuted" and search.point is not None:
         status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation}"
-        counterexample = {"kind": "inclusion", "point": _point(np.asarray(search.point)), "violation": search.violation}
+        counterexample = {"kind": "inclusion", "point": point_str(np.asarray(search.point)), "violation": search.violation}
     t = time.perf_counter()
     es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4)
     timings["second_pass_epsilon"] = time.perf_counter() - t
@@ -193,7 +189,7 @@ def certify_model(
 
     # -- the witnesses ------------------------------------------------------------------------------
     zs = lq.witness * (1 + UPPER_SCALE)
-    level_upper = {"value": round_decimal(float(zs @ gain.P @ zs) * (1 + 1e-12), 12, up=True), "point": _point(zs)}
+    level_upper = {"value": round_decimal(float(zs @ gain.P @ zs) * (1 + 1e-12), 12, up=True), "point": point_str(zs)}
     eps_lower = eps.epsilon_lower()
     if status == Verdict.INCONCLUSIVE and reason is None:
         reason = "unknown"
