@@ -59,8 +59,8 @@ def leaf_boxes(cert: dict[str, Any]) -> list[tuple[int, np.ndarray, np.ndarray]]
 # ------------------------------------------------------------------------------------------------
 def test_genuine_certificate_is_accepted(cert: dict[str, Any]) -> None:
     res = check(cert)
-    assert res == {"status": "verified", "checked": True, "method": "direct",
-                   "direct_leaves": cert["summary"]["leaves"]["total"]}
+    assert res == {"status": "verified", "checked": True, "method": "direct", "format": cert["format"],
+                   "direct_leaves": cert["summary"]["leaves"]["total"], "system_test_points": 24}
     assert cert["method"] == "direct" and cert["network"] is None and cert["workspace"] is None
     assert cert["epsilon"] == "0" and cert["epsilon_lower"] is None
     level, upper = Fraction(cert["level"]), Fraction(cert["level_upper"]["value"])
@@ -157,6 +157,8 @@ def test_nonzero_epsilon_and_refuted_status_are_rejected(cert: dict[str, Any]) -
     rejected(bad, "structure", "epsilon 0")
     bad = copy.deepcopy(cert)
     bad["status"] = "refuted"
+    rejected(bad, "structure", "counterexample: present exactly when")
+    bad["counterexample"] = {"kind": "inclusion", "point": ["0", "0", "0"]}
     rejected(bad, "structure", "verified or inconclusive")
 
 
@@ -169,7 +171,7 @@ def test_changed_gain_fails_the_decay_check(cert: dict[str, Any]) -> None:
 def test_inconclusive_has_nothing_to_check(cert: dict[str, Any]) -> None:
     out = copy.deepcopy(cert)
     out["status"] = "inconclusive"
-    assert check(out) == {"status": "inconclusive", "checked": False}
+    assert check(out) == {"status": "inconclusive", "checked": False, "format": out["format"]}
 
 
 def test_direct_proof_refuses_a_level_its_tree_does_not_prove(cert: dict[str, Any]) -> None:

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from tests.strategies import networks
 from verify import errorbound as eb
+from verify.certificate import FORMAT, NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.check import kernel
 from verify.errorbound import (
     EpsilonResult,
@@ -58,28 +59,39 @@ def coarse(quad: tuple[Any, ReluNetwork]) -> EpsilonResult:
     return certify_epsilon(model, net, target_ratio=1.5)
 
 
+def claim_system(model: Any) -> dict[str, Any]:
+    """``model.to_dict()`` without the informational keys (format 2 keeps those in ``summary``)."""
+    return {k: v for k, v in model.to_dict().items() if k not in SYSTEM_INFORMATIONAL}
+
+
 def certificate(model: Any, net: ReluNetwork, res: EpsilonResult, **override: Any) -> dict[str, Any]:
     """The minimal certificate the kernel's epsilon link reads, through a JSON round trip (numbers
     are then the decimals written). Gain entries are placeholders: that link is not checked here."""
     n = model.n
     d: dict[str, Any] = {
-        "network": net.to_dict(),
+        "format": FORMAT,
+        "model": model.name,
+        "level_upper": None,
+        "network": {k: v for k, v in net.to_dict().items() if k in NETWORK_CLAIM_KEYS},
         "A": [[1 if j == i + 1 else 0 for j in range(n)] for i in range(n)],
         "B": [[1 if i == n - 1 else 0] for i in range(n)],
         "K": ["-1"] * n,
         "P": [["1" if i == j else "0" for j in range(n)] for i in range(n)],
         "kappa": "1",
-        "level": "0",
+        "level": "1",
         "workspace": {"lower": list(res.box_lower), "upper": list(res.box_upper)},
         "u_bar": model.to_dict()["u_bar"],
         "u_scale": model.to_dict()["u_scale"],
         "epsilon": res.epsilon,
         "epsilon_lower": res.epsilon_lower(),
-        "system": model.to_dict(),
+        "system": claim_system(model),
         "status": "verified",
         "proof": {"epsilon_tree": list(res.tree)},
     }
     d.update(override)
+    if d["system"] is not None:  # the system's workspace is the certificate's, written twice
+        d["system"] = dict(d["system"], workspace={k: [a, b] for k, a, b in zip(
+            net.inputs, d["workspace"]["lower"], d["workspace"]["upper"])})
     return kernel.load_exact(json.dumps(d))
 
 
@@ -259,7 +271,7 @@ def test_search_refutes_claim_below_witness(quad: tuple[Any, ReluNetwork], resul
     # the trusted kernel accepts it as a refutation of the claimed epsilon
     cert = certificate(model, net, result, epsilon=str(claim), status="refuted",
                        counterexample={"kind": "epsilon", "point": list(s.point)})
-    assert kernel.check_certificate(cert) == {"status": "refuted", "checked": True}
+    assert kernel.check_certificate(cert) == {"status": "refuted", "checked": True, "format": FORMAT}
 
 
 def test_search_refutes_without_presampling(quad: tuple[Any, ReluNetwork], result: EpsilonResult) -> None:
@@ -448,12 +460,8 @@ needs_aircraft = pytest.mark.skipif(not AIRCRAFT_NET.is_file(), reason="models/a
 
 
 def phi_u_system(model: Any) -> dict[str, Any]:
-    """``model.to_dict()`` keeping only the definitions phi_u uses (the kernel parses every
-    definition with the flat names only; see test_aircraft_kernel_full_system)."""
-    s = model.to_dict()
-    used = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", s["maps"]["phi_u"]))
-    s["definitions"] = {k: v for k, v in s["definitions"].items() if k in used}
-    return s
+    """The system of an aircraft certificate (every definition: the kernel also parses f and g)."""
+    return claim_system(model)
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,13 @@ import numpy as np
 from . import __version__
 from .exact import exact_str
 
-FORMAT = "flatcert-certificate/1"
+FORMAT = "flatcert-certificate/2"
+
+#: Keys of :meth:`FlatModel.to_dict` that describe the model without being part of the claim;
+#: format 2 keeps them in ``summary.system`` (the kernel accepts nothing unchecked outside it).
+SYSTEM_INFORMATIONAL = ("description", "config", "network", "phi_u_expanded")
+#: Keys of a network object other than ``inputs``/``layers`` (training box, model, config, notes).
+NETWORK_CLAIM_KEYS = ("inputs", "layers")
 
 #: The certified level is the computed optimum times (1 - LEVEL_BACKOFF), rounded down: the room
 #: that lets floating-point multipliers prove it exactly. Larger is safer, smaller is tighter.
@@ -49,12 +55,11 @@ def matrix_str(M: Sequence[Sequence[Fraction]]) -> list[list[str]]:
 
 
 def write_certificate(cert: Mapping[str, Any], path: str | Path) -> None:
-    """Write atomically, with sorted keys, so that equal inputs give byte-identical files."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(cert, indent=1, sort_keys=True) + "\n")
-    tmp.replace(p)
+    """Write atomically, with sorted keys, so that equal inputs give byte-identical files
+    (a temporary file beside the target, removed on any failure; see :mod:`verify.outpaths`)."""
+    from .outpaths import atomic_write_text
+
+    atomic_write_text(Path(path), json.dumps(cert, indent=1, sort_keys=True) + "\n")
 
 
 def assemble(
@@ -77,13 +82,22 @@ def assemble(
     n = gain.n
     A = [[1 if j == i + 1 else 0 for j in range(n)] for i in range(n)]
     B = [[1 if i == n - 1 else 0] for i in range(n)]
-    net = network.to_dict()
-    for key in ("training",):
-        net.pop(key, None)
+    net_full = network.to_dict()
+    net = {k: net_full[k] for k in NETWORK_CLAIM_KEYS if k in net_full}
+    net_info = {k: v for k, v in net_full.items() if k not in NETWORK_CLAIM_KEYS and k != "training"}
+    system = None if model is None else model.to_dict()
+    system_info = {} if system is None else {k: system.pop(k) for k in SYSTEM_INFORMATIONAL if k in system}
+    info: dict[str, Any] = dict(summary)
+    info["gain"] = {"name": gain.name, "kind": gain.kind, "objective": gain.objective, "notes": list(gain.notes)}
+    info["tools"] = {"flatcert": __version__}
+    if net_info:
+        info["network"] = net_info
+    if system_info:
+        info["system"] = system_info
     cert: dict[str, Any] = {
         "format": FORMAT,
         "model": None if model is None else model.name,
-        "system": None if model is None else model.to_dict(),
+        "system": system,
         "network": net,
         "workspace": {"lower": [exact_str(v) for v in workspace[0]], "upper": [exact_str(v) for v in workspace[1]]},
         "u_bar": exact_str(model.u_bar_exact) if model is not None else None,
@@ -95,16 +109,17 @@ def assemble(
         "K": [exact_str(v) for v in gain.K_exact],
         "P": matrix_str(gain.P_exact),
         "kappa": exact_str(gain.kappa_exact),
-        "gain": {"name": gain.name, "kind": gain.kind, "objective": gain.objective, "notes": list(gain.notes)},
         "level": level,
         "level_upper": level_upper,
         "status": status,
         "proof": dict(proof),
-        "summary": dict(summary),
-        "tools": {"flatcert": __version__},
+        "summary": info,
     }
     if counterexample is not None:
-        cert["counterexample"] = dict(counterexample)
+        cx = dict(counterexample)
+        if "violation" in cx:
+            info["counterexample_violation"] = cx.pop("violation")
+        cert["counterexample"] = cx
     if reason is not None:
         cert["reason"] = reason
     return cert
@@ -114,3 +129,57 @@ def point_str(z: np.ndarray) -> list[str]:
     """A point as the shortest decimals that read back as the same doubles (each denotes that
     decimal exactly in a certificate)."""
     return [repr(float(v)) for v in z]
+
+
+# ------------------------------------------------------------------------------------------------
+# reading a certificate for use: the kernel first, always
+# ------------------------------------------------------------------------------------------------
+_CHECKED: dict[tuple[str, str], tuple[dict[str, Any], dict[str, Any]]] = {}
+
+
+def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Read a certificate file and run the trusted kernel on exactly those bytes.
+
+    Returns ``(data, verdict)``: the certificate as plain JSON (numbers as Python floats/ints and
+    strings, as written) and the kernel's summary (``verdict["status"]`` is ``"verified"``,
+    ``"refuted"`` or ``"inconclusive"``; only ``"verified"`` with ``verdict["checked"]`` is a proof).
+    Anything that *uses* a certificate (controllers, reports, audits) reads it through this function
+    and never trusts the ``status`` string of an unchecked file.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read as a certificate (missing, a directory, malformed JSON, duplicate keys,
+        wrong shapes): exit 2.
+    CertificateRejected
+        The kernel rejects it (a link fails): exit 1; the message names the file and the link.
+
+    The verdict is memoised per (path, content hash) within the process: the kernel is
+    deterministic, so the same bytes give the same verdict.
+    """
+    import hashlib
+
+    from .check import CheckFailure, check_certificate, read_certificate_bytes
+    from .errors import CertificateRejected, InputError
+
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except IsADirectoryError:
+        raise InputError(f"{p}: is a directory, not a certificate file") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read the certificate ({exc.strerror or exc})") from None
+    key = (str(p.resolve()), hashlib.sha256(raw).hexdigest())
+    hit = _CHECKED.get(key)
+    if hit is not None:
+        return hit
+    try:
+        exact_data = read_certificate_bytes(raw, str(p))
+        verdict = check_certificate(exact_data)
+    except CheckFailure as exc:
+        if exc.link == "structure":
+            raise InputError(f"{p}: {exc}") from None
+        raise CertificateRejected(f"{p}: rejected by the kernel: {exc}", link=exc.link) from None
+    data = json.loads(raw.decode("utf-8"))
+    _CHECKED[key] = (data, verdict)
+    return data, verdict

@@ -7,16 +7,27 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import SolverError, VerifyError
+from .errors import CertificateRejected, SolverError, VerifyError
+from .outpaths import check_output_file
 
 EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+#: Exit code when stdout is closed before the output is written (``verify certify ... | head -1``):
+#: 128 + SIGPIPE, what a shell reports for a tool ended by a broken pipe. Not 0: the output (for
+#: ``certify`` and ``check``, the verdict) was not delivered; not 1..3: those are verdicts.
+EXIT_STDOUT_CLOSED = 141
+
+#: Loggers of the solvers and modelling layers below the toolkit. They relay every solver log line
+#: (HiGHS through Pyomo's appsi: thousands per certify run), so they stay at WARNING unless -vv.
+SOLVER_LOGGERS = ("pyomo", "highspy", "casadi")
 
 log = logging.getLogger("verify")
 
@@ -141,6 +152,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from .network.train import TrainSettings, train_network
 
     model = load_model(args.model, config=args.config)
+    out = check_output_file(args.out if args.out else model.network_path, option="--out")
     settings = TrainSettings(
         hidden=tuple(args.hidden),
         seed=args.seed,
@@ -152,7 +164,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     bar = Progress(f"training {model.name}")
     res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
     bar.close()
-    out = Path(args.out) if args.out else model.network_path
     meta = dict(res.network.metadata)
     meta["model"] = model.name
     meta["config"] = model.config
@@ -181,16 +192,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_level(args: argparse.Namespace) -> int:
     from .errors import InputError
-    from .level import LevelProblem, level_miqp, level_qp
+    from .jsonio import read_json
+    from .level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
 
     path = Path(args.problem)
-    if not path.is_file():
-        raise InputError(f"{path}: no such problem file")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
-    problem = LevelProblem.from_dict(data, source=str(path))
+    problem = LevelProblem.from_dict(read_json(path, what="problem file"), source=str(path))
+    decay = decay_status(problem) if args.geometric else check_decay(problem, source=str(path))
     methods = ["qp", "miqp"] if args.method == "both" else [args.method]
     results = {}
     for m in methods:
@@ -207,6 +214,10 @@ def cmd_level(args: argparse.Namespace) -> int:
     main_res = results[methods[0]]
     out: dict[str, Any] = main_res.to_dict()
     out["tightened_bound"] = problem.bound
+    out["decay"] = decay
+    out["geometric_only"] = not decay["holds"]
+    if not decay["holds"]:
+        out["warning"] = GEOMETRIC_WARNING
     if len(methods) == 2:
         a, b = results["qp"].level, results["miqp"].level
         out["methods"] = {m: r.to_dict() for m, r in results.items()}
@@ -214,6 +225,9 @@ def cmd_level(args: argparse.Namespace) -> int:
     if args.json:
         _emit(out)
     else:
+        if not decay["holds"]:
+            print(f"WARNING: {decay['field']}: {decay['reason']}")
+            print(f"WARNING: {GEOMETRIC_WARNING}")
         act = main_res.active
         where = (f"network bound ({'+' if act.get('sign', 1) > 0 else '-'}{problem.bound:.6g})"
                  if act.get("kind") == "network"
@@ -223,31 +237,40 @@ def cmd_level(args: argparse.Namespace) -> int:
                   f"witness z* = [{', '.join(f'{x:.6g}' for x in r.witness)}]  ({r.seconds:.3f} s)")
         if len(methods) == 2:
             print(f"relative difference qp vs miqp: {out['agreement_rel']:.2e}")
+        if decay["holds"]:
+            print(f"decay condition holds exactly for kappa = {decay['kappa']}: every E(P, c) with c <= level "
+                  "is invariant under v = Kz")
         print("note: floating-point optimum, not a certificate (see `verify certify`)")
     return EXIT_OK
 
 
+#: What ``verify level --geometric`` says when K, P, kappa fail the decay condition.
+GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the constraint set); it is NOT an "
+                     "invariance certificate: trajectories under v = Kz may leave E(P, c)")
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from .check import CheckFailure, check_file
+    from .errors import InputError
 
     t0 = time.perf_counter()
     try:
         result = check_file(args.certificate)
-    except FileNotFoundError:
-        sys.stderr.write(f"verify check: error: {args.certificate}: no such file\n")
-        return EXIT_BAD_INPUT
-    except (ValueError, UnicodeDecodeError) as exc:
-        sys.stderr.write(f"verify check: error: {args.certificate}: not valid JSON ({str(exc).splitlines()[0]})\n")
-        return EXIT_BAD_INPUT
     except CheckFailure as exc:
+        if exc.link == "structure":  # not readable as a certificate: one line on stderr, exit 2
+            msg = str(exc).removeprefix("structure: ")
+            raise InputError(msg if str(args.certificate) in msg else f"{args.certificate}: {msg}") from None
         out = {"valid": False, "link": exc.link, "reason": str(exc), "seconds": time.perf_counter() - t0}
         if args.json:
             _emit(out)
         else:
             print(f"INVALID: {exc}")
-        return EXIT_BAD_INPUT if exc.link == "structure" else EXIT_REFUTED
+        return EXIT_REFUTED
     result["seconds"] = time.perf_counter() - t0
     result["valid"] = result["status"] != "inconclusive"
+    if result.get("system_test_points"):
+        result["system_link"] = (f"tested, not proven: f, g, phi_x, phi_x_inv linearise the system at "
+                                 f"{result['system_test_points']} rational points of E(P, level) and at the equilibrium")
     if args.json:
         _emit(result)
     elif result["status"] == "inconclusive":
@@ -258,6 +281,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         trees = ", ".join(f"{k.replace('_leaves', '').replace('_', ' ')} tree: {v} leaves"
                           for k, v in result.items() if k.endswith("_leaves"))
         print(f"VALID: every link holds ({trees}) in {result['seconds']:.2f} s")
+        if "system_link" in result:
+            print(f"  system link {result['system_link']}")
     return EXIT_INCONCLUSIVE if result["status"] == "inconclusive" else EXIT_OK
 
 
@@ -266,6 +291,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .errors import Verdict
     from .pipeline import certify_model
 
+    out = check_output_file(args.out, option="--out") if args.out else None
     bar = Progress("certifying")
     if args.method == "direct":
         from .direct_certificate import certify_direct_model
@@ -278,7 +304,6 @@ def cmd_certify(args: argparse.Namespace) -> int:
         outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
                                 progress=lambda stage, f: bar(f))
     bar.close()
-    out = Path(args.out) if args.out else None
     if out is not None:
         write_certificate(outcome.certificate, out)
     if args.json:
@@ -315,11 +340,12 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
     t.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
     t.add_argument("--config", help="named configuration of the model (workspace + network)")
-    t.add_argument("--hidden", type=int, nargs="+", default=[5], metavar="W", help="hidden layer widths (default: 5)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--mse-steps", type=int, default=3000)
-    t.add_argument("--minimax-steps", type=int, default=4000)
-    t.add_argument("--restarts", type=int, default=3)
+    t.add_argument("--hidden", type=_int_in(1, 4096), nargs="+", default=[5], metavar="W",
+                   help="hidden layer widths (default: 5)")
+    t.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
+    t.add_argument("--mse-steps", type=_int_in(0, 10**7), default=3000)
+    t.add_argument("--minimax-steps", type=_int_in(0, 10**7), default=4000)
+    t.add_argument("--restarts", type=_int_in(1, 1000), default=3)
     t.add_argument("--out", help="output file (default: the model's network file)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_train)
@@ -329,6 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--method", choices=["qp", "miqp", "both", "scip"], default="qp",
                     help="per-region QPs, branch-and-bound MIQP over the big-M encoding, both (cross-check), "
                          "or SCIP on the big-M MIQP (optional: pip install 'flatcert[scip]')")
+    lv.add_argument("--geometric", action="store_true",
+                    help="compute the level even when K, P, kappa fail the decay condition (or kappa <= 0); the "
+                         "result is then purely geometric (E(P, c) inside the constraint set), NOT an invariance "
+                         "certificate, and the output says so")
     lv.add_argument("--json", action="store_true")
     lv.set_defaults(func=cmd_level)
 
@@ -359,23 +389,104 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help(sys.stderr)
-        return EXIT_BAD_INPUT
-    level = logging.ERROR if args.quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse type: an integer in ``lo..hi`` (usage error, exit 2, otherwise)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, found {text!r}")
+        return v
+
+    return parse
+
+
+def configure_logging(verbose: int, quiet: bool) -> None:
+    """``-q``: errors only; default: warnings; ``-v``: the toolkit's INFO (the ``verify`` loggers);
+    ``-vv``: the toolkit's DEBUG and the solvers' logs (:data:`SOLVER_LOGGERS`), which stay at WARNING
+    (ERROR with ``-q``) otherwise."""
+    if quiet:
+        level, solver = logging.ERROR, logging.ERROR
+    else:
+        level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
+        solver = logging.DEBUG if verbose >= 2 else logging.WARNING
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("verify").setLevel(level)
+    for name in SOLVER_LOGGERS:
+        logging.getLogger(name).setLevel(solver)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    line = text.splitlines()[0] if text else type(exc).__name__
+    return line if len(line) <= 500 else line[:497] + "..."
+
+
+def _stdout_closed() -> int:
+    """stdout was closed by its reader (``| head``): point it at /dev/null so that the interpreter's
+    final flush does not raise again, and end quietly."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (e.g. captured by a test)
+        pass
+    return EXIT_STDOUT_CLOSED
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Run the subcommand; every error becomes one line on stderr and an exit code."""
+    show_traceback = args.verbose >= 2 and not args.quiet
     try:
         return int(args.func(args))
+    except BrokenPipeError:
+        raise
     except SolverError as exc:
-        sys.stderr.write(f"verify {args.command}: inconclusive: {str(exc).splitlines()[0]}\n")
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: inconclusive: {_first_line(exc)}\n")
         return EXIT_INCONCLUSIVE
+    except CertificateRejected as exc:
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
+        return EXIT_REFUTED
     except VerifyError as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        sys.stderr.write(f"verify {args.command}: error: {msg}\n")
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
+    except Exception as exc:  # noqa: BLE001 - the last resort: a bug, not the user's input
+        if show_traceback:
+            traceback.print_exc()
+        hint = "" if show_traceback else "; run with -vv for the traceback"
+        sys.stderr.write(f"verify {args.command}: internal error ({type(exc).__name__}: {_first_line(exc)}){hint}\n")
+        return EXIT_BAD_INPUT
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``verify`` command; returns the exit code (contracts section 5, and
+    :data:`EXIT_STDOUT_CLOSED` when stdout is closed before the output is written)."""
+    loggers = [logging.getLogger(name) for name in ("verify", *SOLVER_LOGGERS)]
+    saved = [lg.level for lg in loggers]  # restored on return: main() is also called in-process
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
+        configure_logging(args.verbose, args.quiet)
+        code = _run(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's shutdown
+        return code
+    except BrokenPipeError:
+        return _stdout_closed()
+    finally:
+        for lg, lvl in zip(loggers, saved):
+            lg.setLevel(lvl)

@@ -32,6 +32,15 @@ class DomainError(IllPosedError):
     """A map (e.g. phi_u) is undefined somewhere it must be evaluated."""
 
 
+class CertificateRejected(VerifyError, ValueError):
+    """A certificate that the trusted kernel rejects (a link fails): nothing may use it.
+    The CLI prints the one-line message (file and failed link) and exits with code 1."""
+
+    def __init__(self, message: str, *, link: str = "") -> None:
+        super().__init__(message)
+        self.link = link
+
+
 class SolverError(VerifyError, RuntimeError):
     """A solver failed in a way that is neither a proof nor a refutation."""
 

@@ -1,17 +1,38 @@
 """The trusted kernel that re-validates certificates (standard library + python-flint only).
 
-See :mod:`verify.check.kernel` for the links it checks. Nothing in this subpackage imports the
-modules that produce certificates.
+See :mod:`verify.check.kernel` for the claim a certificate makes and the links it checks. Nothing in
+this subpackage imports the modules that produce certificates.
+
+Failures are :class:`CheckFailure` with a ``link``: ``"structure"`` means the input cannot be read
+as a certificate (exit 2); any other link means the mathematics does not hold (exit 1).
 """
 
 from .kernel import CheckFailure, check_certificate, load_exact
 
-__all__ = ["CheckFailure", "check_certificate", "load_exact", "check_file"]
+__all__ = ["CheckFailure", "check_certificate", "load_exact", "read_certificate_bytes", "check_file"]
+
+
+def read_certificate_bytes(raw: bytes, where: str) -> object:
+    """Parse certificate bytes strictly (see :func:`load_exact`); ``where`` names the file."""
+    return load_exact(raw, where)
 
 
 def check_file(path: str) -> dict:  # type: ignore[type-arg]
-    """Read and check a certificate file. Raises ``OSError``/``ValueError`` if it cannot be read
-    as JSON and :class:`CheckFailure` if a link fails."""
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
-    return check_certificate(load_exact(text))
+    """Read and check a certificate file. Raises :class:`CheckFailure` (link ``"structure"`` for a
+    file that cannot be read as a certificate, naming the file) or returns the kernel's summary."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except IsADirectoryError:
+        raise CheckFailure("structure", f"{path}: is a directory, not a certificate file") from None
+    except FileNotFoundError:
+        raise CheckFailure("structure", f"{path}: no such file") from None
+    except OSError as exc:
+        raise CheckFailure("structure", f"{path}: cannot read ({exc.strerror or exc})") from None
+    data = load_exact(raw, path)
+    try:
+        return check_certificate(data)
+    except CheckFailure as exc:
+        if exc.link == "structure" and not str(exc).startswith(f"structure: {path}"):
+            raise CheckFailure("structure", f"{path}: {str(exc).split(': ', 1)[1]}") from None
+        raise

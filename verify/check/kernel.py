@@ -1,466 +1,324 @@
 """The trusted kernel: re-validates a certificate from its own data, exactly.
 
 Imports only the standard library and python-flint (``arb`` balls with outward rounding). It
-shares no code with the modules that produced the certificate: it re-parses the expression of
-phi_u, re-builds every constraint from the network weights, and accepts a claim only if every link
-below holds. Numbers mean exactly what they spell (a JSON number or decimal string is that decimal,
-``"p/q"`` is that ratio).
+shares no code with the modules that produced the certificate: it re-parses the expressions of the
+system, re-builds every constraint from the network weights, and accepts a claim only if every
+link below holds. Numbers mean exactly what they spell (a JSON number or decimal string is that
+decimal, ``"p/q"`` is that ratio). Modules: :mod:`.numbers` (strict reader, limits, exact linear
+algebra), :mod:`.expr` (expressions in ``arb``), :mod:`.network`, :mod:`.system` (the embedded model
+and the linearisation test), :mod:`.schema` (the fields each format may carry).
+
+What a ``"verified"`` network certificate claims
+-------------------------------------------------
+With T the map from z to the network inputs (rows of the identity and K), Z_w the workspace box,
+N the network and beta = u_bar/u_scale - epsilon, for the exact numbers written:
+
+(a) P = P' is positive definite, kappa > 0, and (A+BK)'P + P(A+BK) + kappa P <= 0, so
+    V(z) = z'Pz satisfies dV/dt <= -kappa V along z' = (A+BK) z and every E(P, c) is invariant;
+(b) phi_u is defined on Z_w and sup over Z_w of |phi_u/u_scale - N| <= epsilon;
+(c) level > 0 and E(P, level) = {z : z'Pz <= level} lies in {z : Tz in Z_w, |N(Tz)| <= beta};
+hence every z of E(P, level) satisfies |phi_u(z, Kz)| <= u_bar, and E(P, level) is invariant.
+(d) ``epsilon_lower`` and ``level_upper``, when given, are attained at their points.
+Tested, not proven: f, g, phi_x, phi_x_inv linearise the system (link ``system``), which carries
+the claim to x = phi_x(z).
+
+Why level > 0 is required: the inclusion leaves prove z'Pz >= level on every closed violation
+piece, so the open set {z'Pz < level} misses the violation set. For level > 0, E(P, level) is the
+closure of that open set; a point of E(P, level) with |N(Tz)| > beta would, by continuity of N,
+have points t z (t < 1, t z'Pz < level) with |N| > beta nearby: impossible. For level = 0 the open
+set is empty and nothing is proven about the origin, so a level of 0 is rejected (and the origin
+is checked exactly in any case: 0 in Z_w and |N(0)| <= beta).
 
 Links, in the order they are checked (the first that fails is reported):
 
-1. ``structure``   shapes, names, finiteness; ``A, B`` the Brunovsky chain when a system is given.
-2. ``gain``        P symmetric positive definite; decay ``(A+BK)'P + P(A+BK) + kappa P <= 0``.
-3. ``bound``       ``beta = u_bar/u_scale - epsilon > 0``; the origin in the workspace.
-4. ``epsilon``     the box tree tiles the workspace (pre-order bisection, complete by construction);
+1. ``structure``   the fields of the format (nothing unknown outside ``summary``), shapes, names,
+                   limits; failures here mean "not a certificate" (exit 2), all others exit 1.
+2. ``system``      duplicated values agree exactly (u_bar, u_scale, workspace, network inputs,
+                   model name); A, B are the Brunovsky chain.
+3. ``gain``        P symmetric positive definite; kappa > 0; decay condition (exact).
+4. ``bound``       beta > 0; epsilon >= 0; level > 0; the origin in Z_w and |N(0)| <= beta.
+5. ``faces``       ``level * a'P^-1 a <= b^2`` for every workspace face ``a'z = b`` (exact).
+6. ``system``      the linearisation test (see :mod:`.system`).
+7. ``epsilon``     the box tree tiles the workspace (pre-order bisection, complete by construction);
                    on each leaf box ``B`` the mean-value enclosure
                    ``|g(m)| + sum_i |dg_i(B)| r_i <= epsilon`` of ``g = phi_u/u_scale - N``, with
                    ``dg(B)`` from forward-mode ``arb`` differentiation of phi_u and the Clarke
                    gradient enclosure of ``N`` (Lebourg's mean-value theorem). Each evaluation
                    checks the domain of every function (phi_u must be defined on the whole box).
-5. ``faces``       ``level * a'P^-1 a <= b^2`` for every workspace face ``a'z = b`` (exact).
-6. ``inclusion``   the activation tree covers every sign pattern (each node splits one neuron into
+8. ``inclusion``   the activation tree covers every sign pattern (each node splits one neuron into
                    ``pre <= 0`` / ``pre >= 0``; a layer may be split only once the layers before it
                    are fixed); each leaf carries multipliers ``y >= 0`` for its rows ``M z <= m``
                    and ``-m'y - 1/4 (M'y)' P^-1 (M'y) >= level`` (weak duality: a lower bound of
                    ``z'Pz`` on the leaf, exact in rationals, valid for any ``y >= 0``).
-7. ``witnesses``   ``epsilon_lower`` and ``level_upper`` re-evaluate as claimed.
+9. ``witnesses``   ``epsilon_lower`` and ``level_upper`` re-evaluate as claimed.
 
 A certificate with ``"method": "direct"`` has no network, workspace or epsilon (see
 :class:`DirectCertificate`): its links are ``gain``, ``bound``, ``direct`` (a box tree on phi_u
-itself covering E(P, level)) and ``witnesses`` (``level_upper`` violates |phi_u| <= u_bar).
+itself covering E(P, level)), ``system`` and ``witnesses``.
 
 Row order of a leaf (the multipliers follow it): the path's split constraints in path order, then
 for each network input ``i`` the rows ``(Tz)_i <= upper_i`` and ``-(Tz)_i <= -lower_i``, then for a
 fully fixed leaf the output row ``-s (c'z) <= s c_0 - beta`` (one multiplier list per sign
 ``s = +1`` in ``"y+"`` and ``s = -1`` in ``"y-"``). A partially fixed leaf has one list ``"y"``
 bounding ``z'Pz`` on the whole leaf.
+
+Formats: ``flatcert-certificate/2`` (current) and ``flatcert-certificate/1`` (still checked; its
+few descriptive fields outside ``summary`` are declared informational in :mod:`.schema`).
 """
 
 from __future__ import annotations
 
-import ast
-import json
 from fractions import Fraction as Q
 from typing import Any
 
-from flint import arb, ctx, fmpq
+from flint import arb, ctx
+
+from .expr import DomainFailure, constant, evaluate, parse_expr, value
+from .network import Net
+from .numbers import (
+    MAX_BISECTIONS,
+    CheckFailure,
+    ball,
+    exact,
+    inverse,
+    load_exact,
+    mat,
+    num,
+    psd_pivots,
+    quad,
+    vec,
+)
+from .schema import FORMATS, NETWORK_KEYS, TOP_OPTIONAL, TOP_REQUIRED, keys, legacy
+from .system import System
+
+__all__ = [
+    "PREC", "CheckFailure", "Certificate", "DirectCertificate", "check_certificate", "check_error_bound",
+    "load_exact", "parse_expr", "value", "evaluate", "ball", "exact",
+]
 
 #: Working precision (bits) of arb inside the kernel; set on entry and restored on exit.
 PREC = 64
 
 
-class CheckFailure(Exception):
-    """A link of the certificate does not hold. ``link`` names it."""
-
-    def __init__(self, link: str, message: str) -> None:
-        super().__init__(f"{link}: {message}")
-        self.link = link
+def _int(x: Any, where: str) -> int:
+    if not (isinstance(x, Q) and x.denominator == 1):
+        raise CheckFailure("structure", f"{where}: expected an integer")
+    return int(x)
 
 
-# ---------------------------------------------------------------- exact numbers --------------
-def load_exact(text: str) -> Any:
-    """JSON with every number as an exact Fraction of the decimal it spells."""
-    return json.loads(text, parse_float=Q, parse_int=Q)
+def _flat_index(name: str, n: int) -> int | None:
+    if name.startswith("z") and name[1:].isdigit() and not name[1:].startswith("0") and 1 <= int(name[1:]) <= n:
+        return int(name[1:]) - 1
+    return None
 
 
-def num(x: Any, where: str) -> Q:
-    if isinstance(x, Q):
-        return x
-    if isinstance(x, str):
-        try:
-            return Q(x.strip())
-        except (ValueError, ZeroDivisionError):
-            pass
-    raise CheckFailure("structure", f"{where}: expected an exact number, found {x!r}")
+def _relabel(exc: CheckFailure, link: str, prefix: str) -> CheckFailure:
+    return CheckFailure(link, f"{prefix}{str(exc).split(': ', 1)[1]}")
 
 
-def vec(x: Any, n: int | None, where: str) -> list[Q]:
-    if not isinstance(x, list) or (n is not None and len(x) != n):
-        raise CheckFailure("structure", f"{where}: expected a list of {n} numbers")
-    return [num(v, f"{where}[{i}]") for i, v in enumerate(x)]
+# ---------------------------------------------------------------- the error-bound claim ------
+class ErrorBound:
+    """sup over the workspace of |phi_u/u_scale - N| <= epsilon, with phi_u defined there: the part
+    of a certificate (and the whole of an audit's claim) that involves phi_u and the network.
 
+    ``self.flat_n`` is the number of flat coordinates that the network's ``z`` inputs may name."""
 
-def mat(x: Any, r: int, c: int, where: str) -> list[list[Q]]:
-    if not isinstance(x, list) or len(x) != r:
-        raise CheckFailure("structure", f"{where}: expected {r} rows")
-    return [vec(row, c, f"{where}[{i}]") for i, row in enumerate(x)]
-
-
-def ball(lo: Q, hi: Q) -> arb:
-    """An arb ball containing the rational interval [lo, hi]."""
-    a, b = arb(fmpq(lo.numerator, lo.denominator)), arb(fmpq(hi.numerator, hi.denominator))
-    return a.union(b)
-
-
-def exact(x: Q) -> arb:
-    return arb(fmpq(x.numerator, x.denominator))
-
-
-# ---------------------------------------------------------------- exact linear algebra -------
-def inverse(M: list[list[Q]]) -> list[list[Q]]:
-    n = len(M)
-    A = [row[:] + [Q(int(i == j)) for j in range(n)] for i, row in enumerate(M)]
-    for c in range(n):
-        p = next((r for r in range(c, n) if A[r][c] != 0), None)
-        if p is None:
-            raise CheckFailure("gain", "P is singular")
-        A[c], A[p] = A[p], A[c]
-        piv = A[c][c]
-        A[c] = [v / piv for v in A[c]]
-        for r in range(n):
-            if r != c and A[r][c] != 0:
-                f = A[r][c]
-                A[r] = [a - f * b for a, b in zip(A[r], A[c])]
-    return [row[n:] for row in A]
-
-
-def psd_pivots(M: list[list[Q]]) -> tuple[bool, bool]:
-    """(positive definite, positive semidefinite) of a symmetric matrix, by exact symmetric
-    elimination (a zero pivot is allowed for PSD only when its whole row is zero)."""
-    A = [row[:] for row in M]
-    n, pd = len(A), True
-    for k in range(n):
-        d = A[k][k]
-        if d < 0:
-            return False, False
-        if d == 0:
-            pd = False
-            if any(A[k][j] != 0 for j in range(k, n)):
-                return False, False
-            continue
-        for i in range(k + 1, n):
-            f = A[i][k] / d
-            if f:
-                for j in range(k, n):
-                    A[i][j] -= f * A[k][j]
-    return pd, True
-
-
-def quad(u: list[Q], M: list[list[Q]]) -> Q:
-    return sum((u[i] * sum((M[i][j] * u[j] for j in range(len(u))), Q(0)) for i in range(len(u))), Q(0))
-
-
-# ---------------------------------------------------------------- expressions (arb, AD) -------
-_FUNCS = {"sin", "cos", "tan", "asin", "acos", "atan", "sqrt", "exp", "log", "sec"}
-
-
-def parse_expr(src: str, names: dict[str, Any], where: str, defs: dict[str, str] | None = None,
-               _active: tuple[str, ...] = ()) -> Any:
-    """Parse the grammar of model expressions into nested tuples; ``names`` maps parameters to
-    ``("num", q)`` and variables to ``("var", name)``; a name in ``defs`` (named definitions) is
-    parsed when first reached and inlined (definitions that phi_u never reaches are not parsed,
-    so they may use names such as states that phi_u must not)."""
-    defs = defs or {}
-    try:
-        tree = ast.parse(src, mode="eval").body
-    except SyntaxError:
-        raise CheckFailure("structure", f"{where}: cannot parse {src!r}") from None
-
-    def go(e: ast.AST) -> Any:
-        if isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) and not isinstance(e.value, bool):
-            return ("num", Q(ast.get_source_segment(src, e) or repr(e.value)))
-        if isinstance(e, ast.Name):
-            if e.id in defs and e.id not in names:
-                if e.id in _active:
-                    raise CheckFailure("structure", f"{where}: definition '{e.id}' refers to itself")
-                names[e.id] = parse_expr(defs[e.id], names, f"system.definitions.{e.id}", defs, _active + (e.id,))
-            if e.id not in names:
-                raise CheckFailure("structure", f"{where}: unknown name '{e.id}'")
-            return names[e.id]
-        if isinstance(e, ast.UnaryOp) and isinstance(e.op, (ast.USub, ast.UAdd)):
-            return ("neg", go(e.operand)) if isinstance(e.op, ast.USub) else go(e.operand)
-        if isinstance(e, ast.BinOp):
-            if isinstance(e.op, ast.Pow):
-                k = e.right
-                if not (isinstance(k, ast.Constant) and isinstance(k.value, int) and k.value >= 0):
-                    raise CheckFailure("structure", f"{where}: only non-negative integer powers are allowed")
-                return ("pow", go(e.left), k.value)
-            ops = {ast.Add: "add", ast.Sub: "sub", ast.Mult: "mul", ast.Div: "div"}
-            if type(e.op) in ops:
-                return (ops[type(e.op)], go(e.left), go(e.right))
-        if isinstance(e, ast.Call) and isinstance(e.func, ast.Name) and e.func.id in _FUNCS and len(e.args) == 1 and not e.keywords:
-            return ("call", e.func.id, go(e.args[0]))
-        raise CheckFailure("structure", f"{where}: unsupported syntax {ast.dump(e)[:60]}")
-
-    return go(tree)
-
-
-_CONST: dict[tuple[Q, int], arb] = {}
-
-
-def constant(q: Q) -> arb:
-    """``exact(q)`` memoised per working precision (constants recur in every evaluation)."""
-    key = (q, ctx.prec)
-    c = _CONST.get(key)
-    if c is None:
-        c = _CONST[key] = exact(q)
-    return c
-
-
-def value(e: Any, env: dict[str, arb]) -> arb:
-    """Value enclosure only (no gradient) over the balls in ``env``; the same domain checks as
-    :func:`evaluate`, which it mirrors (and is tested against)."""
-    tag = e[0]
-    if tag == "num":
-        return constant(e[1])
-    if tag == "var":
-        return env[e[1]]
-    if tag == "neg":
-        return -value(e[1], env)
-    if tag == "pow":
-        v = value(e[1], env)
-        r = arb(1)
-        for _ in range(e[2]):
-            r = r * v
-        return r
-    if tag in ("add", "sub", "mul", "div"):
-        a, b = value(e[1], env), value(e[2], env)
-        if tag == "add":
-            return a + b
-        if tag == "sub":
-            return a - b
-        if tag == "mul":
-            return a * b
-        if not (b > 0 or b < 0):
-            raise CheckFailure("epsilon", "phi_u may be undefined: a denominator may vanish on a box")
-        return a / b
-    if tag == "call":
-        return _apply(e[1], value(e[2], env))[0]
-    return _bad(e)
-
-
-def _bad(e: Any) -> arb:  # pragma: no cover - parse_expr admits only the tags above
-    raise CheckFailure("structure", f"unknown expression node {e[0]!r}")
-
-
-def evaluate(e: Any, env: dict[str, tuple[arb, tuple[arb, ...]]], nd: int) -> tuple[arb, tuple[arb, ...]]:
-    """Value and gradient enclosures (forward mode) over the balls in ``env``; checks domains."""
-    tag = e[0]
-    if tag == "num":
-        return constant(e[1]), (arb(0),) * nd
-    if tag == "var":
-        return env[e[1]]
-    if tag == "neg":
-        v, g = evaluate(e[1], env, nd)
-        return -v, tuple(-x for x in g)
-    if tag == "pow":
-        v, g = evaluate(e[1], env, nd)
-        k = e[2]
-        if k == 0:
-            return arb(1), (arb(0),) * nd
-        p = v
-        for _ in range(k - 2):
-            p = p * v
-        vk = p * v if k >= 2 else v
-        dk = (p if k >= 2 else arb(1)) * k
-        return vk, tuple(dk * x for x in g)
-    if tag in ("add", "sub", "mul", "div"):
-        a, ga = evaluate(e[1], env, nd)
-        b, gb = evaluate(e[2], env, nd)
-        if tag == "add":
-            return a + b, tuple(x + y for x, y in zip(ga, gb))
-        if tag == "sub":
-            return a - b, tuple(x - y for x, y in zip(ga, gb))
-        if tag == "mul":
-            return a * b, tuple(a * y + b * x for x, y in zip(ga, gb))
-        if not (b > 0 or b < 0):
-            raise CheckFailure("epsilon", "phi_u may be undefined: a denominator may vanish on a box")
-        q = a / b
-        return q, tuple((x - q * y) / b for x, y in zip(ga, gb))
-    a, ga = evaluate(e[2], env, nd)
-    v, d = _apply(e[1], a)
-    return v, tuple(d * x for x in ga)
-
-
-def _apply(f: str, a: arb) -> tuple[arb, arb]:
-    """Enclosures of f(a) and f'(a) over the ball ``a``, after checking f's domain on all of it."""
-
-    def need(ok: bool, what: str) -> None:
-        if not ok:
-            raise CheckFailure("epsilon", f"phi_u may be undefined: {f} of {a} ({what})")
-
-    if f == "sin":
-        v, d = a.sin(), a.cos()
-    elif f == "cos":
-        v, d = a.cos(), -a.sin()
-    elif f in ("tan", "sec"):
-        c = a.cos()
-        need(c > 0 or c < 0, "cos may vanish")
-        v = a.sin() / c if f == "tan" else 1 / c
-        d = 1 + v * v if f == "tan" else v * a.sin() / c
-    elif f in ("asin", "acos"):
-        need(a > -1 and a < 1, "argument must lie in (-1, 1)")
-        s = (1 - a * a).sqrt()
-        v, d = (a.asin(), 1 / s) if f == "asin" else (a.acos(), -1 / s)
-    elif f == "atan":
-        v, d = a.atan(), 1 / (1 + a * a)
-    elif f == "sqrt":
-        need(a > 0, "argument must be positive")
-        v = a.sqrt()
-        d = 1 / (2 * v)
-    elif f == "exp":
-        v = a.exp()
-        d = v
-    elif f == "log":
-        need(a > 0, "argument must be positive")
-        v, d = a.log(), 1 / a
-    else:  # pragma: no cover - parse_expr admits only _FUNCS
-        raise CheckFailure("structure", f"unknown function {f}")
-    if not v.is_finite():
-        raise CheckFailure("epsilon", f"phi_u enclosure not finite at {f}")
-    return v, d
-
-
-# ---------------------------------------------------------------- the network ----------------
-class Net:
-    """The certificate's network with exact rational weights."""
-
-    def __init__(self, d: Any) -> None:
-        if not isinstance(d, dict) or not isinstance(d.get("inputs"), list) or not isinstance(d.get("layers"), list):
-            raise CheckFailure("structure", "network: expected 'inputs' and 'layers'")
-        self.inputs = [str(s) for s in d["inputs"]]
-        self.W: list[list[list[Q]]] = []
-        self.b: list[list[Q]] = []
-        fan = len(self.inputs)
-        for k, layer in enumerate(d["layers"]):
-            w = layer.get("weight") if isinstance(layer, dict) else None
-            if not isinstance(w, list) or not w:
-                raise CheckFailure("structure", f"network.layers[{k}].weight: expected a matrix")
-            self.W.append(mat(w, len(w), fan, f"network.layers[{k}].weight"))
-            self.b.append(vec(layer.get("bias"), len(w), f"network.layers[{k}].bias"))
-            fan = len(w)
-        if fan != 1 or not self.W:
-            raise CheckFailure("structure", "network: the last layer must have one output")
-        self.Wa = [[[exact(x) for x in row] for row in W] for W in self.W]
-        self.ba = [[exact(x) for x in b] for b in self.b]
-
-    @property
-    def hidden(self) -> list[int]:
-        return [len(b) for b in self.b[:-1]]
-
-    def forward(self, x: list[Q]) -> Q:
-        h = x
-        for k, (W, b) in enumerate(zip(self.W, self.b)):
-            h = [sum((w * v for w, v in zip(row, h)), bj) for row, bj in zip(W, b)]
-            if k < len(self.W) - 1:
-                h = [max(v, Q(0)) for v in h]
-        return h[0]
-
-    def forward_arb(self, x: list[Q]) -> arb:
-        """Enclosure of N(x) in ball arithmetic (a ReLU of a ball that may straddle 0 is
-        enclosed by the union of the ball's non-negative part and 0)."""
-        h = [exact(v) for v in x]
-        last = len(self.Wa) - 1
-        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
-            h = [_dot(row, h, bj) for row, bj in zip(W, b)]
-            if k < last:
-                h = [_relu(v) for v in h]
-        return h[0]
-
-    def clarke(self, lo: list[Q], hi: list[Q]) -> list[arb]:
-        """Enclosure of the Clarke generalized gradient of N over the box [lo, hi]: each neuron's
-        derivative factor is 1 where its pre-activation ball is certainly positive, 0 where it is
-        certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure)."""
-        h = [ball(a, b) for a, b in zip(lo, hi)]
-        J: list[list[arb]] | None = None  # Jacobian of the current layer w.r.t. the inputs
-        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
-            pre = [_dot(row, h, bj) for row, bj in zip(W, b)]
-            Jk = [list(row) for row in W] if J is None else [
-                [sum((W[r][m] * J[m][c] for m in range(len(J))), arb(0)) for c in range(len(lo))] for r in range(len(W))
-            ]
-            if k == len(self.Wa) - 1:
-                return Jk[0]
-            for r, p in enumerate(pre):
-                s = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
-                Jk[r] = [s * v for v in Jk[r]]
-            J = Jk
-            h = [_relu(p) for p in pre]
-        raise AssertionError("unreachable")
-
-
-_ONE, _ZERO = arb(1), arb(0)
-_UNIT = arb(fmpq(1, 2), fmpq(1, 2))  # a ball containing [0, 1]
-
-
-def _dot(row: list[arb], h: list[arb], b: arb) -> arb:
-    s = b
-    for w, v in zip(row, h):
-        s += w * v
-    return s
-
-
-def _relu(v: arb) -> arb:
-    if v >= 0:
-        return v
-    if v <= 0:
-        return _ZERO
-    return _ZERO.union(v.upper())  # [0, sup v] contains max(v, 0) for every v in the ball
-
-
-# ---------------------------------------------------------------- the checker ----------------
-class Certificate:
-    def __init__(self, data: Any) -> None:
-        if not isinstance(data, dict):
-            raise CheckFailure("structure", "certificate: expected a JSON object")
-        self.d = data
-        self.net = Net(data.get("network"))
+    def _load_error_bound(self, d: dict[str, Any], *, n: int, fmt: str) -> None:
+        self.net = Net(keys(d["network"], "network", required=NETWORK_KEYS, optional=legacy(fmt, "network")))
         inputs = self.net.inputs
-        self.n = len(data.get("A") or [])
-        n, d = self.n, len(inputs)
-        if n < 1:
-            raise CheckFailure("structure", "A: expected an n x n matrix")
-        self.A = mat(data.get("A"), n, n, "A")
-        self.B = mat(data.get("B"), n, 1, "B")
-        self.K = vec(data.get("K"), n, "K")
-        self.P = mat(data.get("P"), n, n, "P")
-        self.kappa = num(data.get("kappa"), "kappa")
-        ws = data.get("workspace") or {}
-        self.lo = vec(ws.get("lower"), d, "workspace.lower")
-        self.hi = vec(ws.get("upper"), d, "workspace.upper")
-        self.u_bar = num(data.get("u_bar"), "u_bar")
-        self.u_scale = num(data.get("u_scale", Q(1)), "u_scale")
-        self.eps = num(data.get("epsilon"), "epsilon")
-        self.level = num(data.get("level"), "level")
-        self.T: list[list[Q]] = []
         for name in inputs:
-            if name == "v":
-                self.T.append(list(self.K))
-            elif name.startswith("z") and name[1:].isdigit() and 1 <= int(name[1:]) <= n:
-                self.T.append([Q(int(j == int(name[1:]) - 1)) for j in range(n)])
-            else:
+            if name != "v" and _flat_index(name, n) is None:
                 raise CheckFailure("structure", f"network.inputs: '{name}' is not one of z1..z{n}, v")
-        self.system = data.get("system")
-        if self.system is not None:
-            self._load_system()
+        if len(set(inputs)) != len(inputs) or [c for c in [f"z{i + 1}" for i in range(n)] + ["v"] if c in inputs] != inputs:
+            raise CheckFailure("structure", "network.inputs: expected distinct names in the order z1..zn, v")
+        ws = keys(d["workspace"], "workspace", required={"lower", "upper"})
+        self.lo = vec(ws["lower"], len(inputs), "workspace.lower")
+        self.hi = vec(ws["upper"], len(inputs), "workspace.upper")
+        self.u_bar = num(d["u_bar"], "u_bar")
+        self.u_scale = num(d["u_scale"], "u_scale")
+        self.eps = num(d["epsilon"], "epsilon")
         if self.u_scale <= 0 or self.u_bar <= 0:
             raise CheckFailure("structure", "u_bar and u_scale must be positive")
-        self.beta = self.u_bar / self.u_scale - self.eps
+        if any(l >= h for l, h in zip(self.lo, self.hi)):
+            raise CheckFailure("structure", "workspace: every lower bound must be below its upper bound")
+        self.system: System | None = None
+        if d["system"] is not None:
+            self.system = System(d["system"], n=n, fmt=fmt, inputs=inputs)
+            self.phi = self.system.phi_u
+            s = self.system
+            if s.u_bar != self.u_bar or s.u_scale != self.u_scale:
+                raise CheckFailure("system", "system.u_bar / system.u_scale differ from u_bar / u_scale")
+            if s.workspace_box() != (self.lo, self.hi):
+                raise CheckFailure("system", "system.workspace differs from workspace")
 
-    def _load_system(self) -> None:
-        s = self.system
-        phi_src = (s.get("maps") or {}).get("phi_u") if isinstance(s, dict) else None
-        if not isinstance(phi_src, str):
-            raise CheckFailure("structure", "system.maps.phi_u: expected the expression of phi_u")
-        names: dict[str, Any] = {}
-        for k, v in (s.get("parameters") or {}).items():
-            names[k] = ("num", num(v, f"system.parameters.{k}"))
-        for name in self.net.inputs:
-            names[name] = ("var", name)
-        flat = [f"z{i + 1}" for i in range(self.n)] + ["v"]
-        for name in flat:
-            names.setdefault(name, ("unused", name))
-        defs = {k: str(v) for k, v in (s.get("definitions") or {}).items()}
-        self.phi = parse_expr(phi_src, names, "system.maps.phi_u", defs)
-        if "unused" in repr(self.phi):
-            raise CheckFailure("structure", "system.phi_u depends on a flat coordinate the network does not take")
-        # the flat dynamics must be the chain of integrators z' = Az + Bv
+    def target(self, box: list[tuple[Q, Q]], grad: bool) -> tuple[arb, tuple[arb, ...]]:
+        nd = len(box)
+        if not grad:
+            us = constant(self.u_scale)
+            return value(self.phi, {n: ball(l, h) for n, (l, h) in zip(self.net.inputs, box)}) / us, ()
+        env = {}
+        for i, (name, (l, h)) in enumerate(zip(self.net.inputs, box)):
+            env[name] = (ball(l, h), tuple(arb(int(i == j)) for j in range(nd)))
+        v, g = evaluate(self.phi, env, nd)
+        us = exact(self.u_scale)
+        return v / us, tuple(x / us for x in g)
+
+    def check_epsilon(self, tree: Any = None) -> int:
+        if self.system is None:
+            raise CheckFailure("epsilon", "no system definition: epsilon cannot be checked (abstract problem)")
+        if tree is None:
+            tree = self.d["proof"].get("epsilon_tree")
+        if not isinstance(tree, list):
+            raise CheckFailure("epsilon", "proof.epsilon_tree: expected a pre-order list")
+        if self.eps < 0:
+            raise CheckFailure("epsilon", "epsilon must be non-negative")
+        eps_a = exact(self.eps)
+        stack = [(list(self.lo), list(self.hi), 0)]
+        leaves, pos = 0, 0
+        while stack:
+            if pos >= len(tree):
+                raise CheckFailure("epsilon", "proof.epsilon_tree ends before the box is tiled")
+            lo, hi, depth = stack.pop()
+            t = tree[pos]
+            pos += 1
+            if isinstance(t, Q) and t == -1:
+                leaves += 1
+                try:
+                    mid = [(a + b) / 2 for a, b in zip(lo, hi)]
+                    vm, _ = self.target([(m, m) for m in mid], False)
+                    gm = vm - self.net.forward_arb(mid)
+                    _, gphi = self.target(list(zip(lo, hi)), True)
+                except DomainFailure as exc:
+                    raise _relabel(exc, "epsilon", f"leaf box {_box(lo, hi)}: phi_u may be undefined: ") from None
+                gn = self.net.clarke(lo, hi)
+                ub = abs(gm)
+                for i in range(len(lo)):
+                    ub += abs(gphi[i] - gn[i]) * exact((hi[i] - lo[i]) / 2)
+                if not ub <= eps_a:
+                    raise CheckFailure("epsilon", f"leaf box {_box(lo, hi)}: error enclosure {ub.upper()} exceeds epsilon")
+                continue
+            if not isinstance(t, Q) or t.denominator != 1 or not 0 <= t < len(lo):
+                raise CheckFailure("epsilon", f"proof.epsilon_tree[{pos - 1}]: expected -1 or a split dimension")
+            if depth >= MAX_BISECTIONS:
+                raise CheckFailure("structure", f"proof.epsilon_tree[{pos - 1}]: deeper than {MAX_BISECTIONS} bisections")
+            i = int(t)
+            m = (lo[i] + hi[i]) / 2
+            lo2, hi2 = lo[:], hi[:]
+            lo2[i] = m
+            hi2[i] = m
+            stack.append((lo2, hi, depth + 1))
+            stack.append((lo, hi2, depth + 1))  # left child next (pre-order)
+        if pos != len(tree):
+            raise CheckFailure("epsilon", "proof.epsilon_tree has entries after the box is tiled")
+        return leaves
+
+
+def _box(lo: list[Q], hi: list[Q]) -> str:
+    return str([(float(a), float(b)) for a, b in zip(lo, hi)])
+
+
+class _ErrorBoundClaim(ErrorBound):
+    """A stand-alone error-bound claim (what ``verify audit`` proves about a network)."""
+
+    REQUIRED = frozenset({"network", "workspace", "system", "u_bar", "u_scale", "epsilon", "epsilon_tree"})
+
+    def __init__(self, d: Any) -> None:
+        keys(d, "", required=self.REQUIRED)
+        if d["system"] is None:
+            raise CheckFailure("structure", "system: an error-bound claim needs the system definition")
+        self.d = d
+        n = len(d["system"].get("flat") or []) if isinstance(d["system"], dict) else 0
+        if n < 1:
+            raise CheckFailure("structure", "system.flat: expected the flat coordinates")
+        self._load_error_bound(d, n=n, fmt="flatcert-certificate/2")
+
+
+def check_error_bound(data: Any) -> int:
+    """Check the claim ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` (phi_u defined on Z_w) of a
+    document ``{"network", "workspace", "system", "u_bar", "u_scale", "epsilon", "epsilon_tree"}``
+    (fields as in a certificate, format 2). Returns the number of leaves of the box tree; raises
+    :class:`CheckFailure` (link ``structure`` for malformed data, ``epsilon`` if the bound fails)."""
+    return _guarded(lambda: _ErrorBoundClaim(data).check_epsilon(data["epsilon_tree"]))
+
+
+# ---------------------------------------------------------------- the certificate ------------
+class Certificate(ErrorBound):
+    """A network certificate (the paper's route); see the module docstring for its claim."""
+
+    def __init__(self, data: Any) -> None:
+        fmt = self._top(data)
+        self.d = data
+        self.fmt = fmt
+        self.n = len(data["A"]) if isinstance(data["A"], list) else 0
         n = self.n
-        for i in range(n):
-            for j in range(n):
-                if self.A[i][j] != (1 if j == i + 1 else 0):
-                    raise CheckFailure("structure", "A: not the Brunovsky chain of integrators")
-            if self.B[i][0] != (1 if i == n - 1 else 0):
-                raise CheckFailure("structure", "B: not the Brunovsky input column")
+        if n < 1:
+            raise CheckFailure("structure", "A: expected an n x n matrix")
+        self._load_gain(data, n)
+        self._load_error_bound(data, n=n, fmt=fmt)
+        self.level = num(data["level"], "level")
+        self.T: list[list[Q]] = []
+        for name in self.net.inputs:
+            i = _flat_index(name, n)
+            self.T.append(list(self.K) if i is None else [Q(int(j == i)) for j in range(n)])
+        self.beta = self.u_bar / self.u_scale - self.eps
+        self._check_common()
+
+    # -- structure ---------------------------------------------------------------------------------
+    @staticmethod
+    def _top(data: Any) -> str:
+        if not isinstance(data, dict):
+            raise CheckFailure("structure", "certificate: expected a JSON object")
+        fmt = data.get("format")
+        if fmt not in FORMATS:
+            raise CheckFailure("structure", f"format: expected one of {list(FORMATS)}, found {str(fmt)[:60]!r}")
+        keys(data, "", required=TOP_REQUIRED, optional=TOP_OPTIONAL | legacy(fmt, ""))
+        status = data["status"]
+        if status not in ("verified", "refuted", "inconclusive"):
+            raise CheckFailure("structure", f"status: expected verified, refuted or inconclusive, found {str(status)[:60]!r}")
+        if ("counterexample" in data) != (status == "refuted"):
+            raise CheckFailure("structure", "counterexample: present exactly when the status is 'refuted'")
+        if "reason" in data and (status == "verified" or not isinstance(data["reason"], str)):
+            raise CheckFailure("structure", "reason: a string, only for a status other than 'verified'")
+        if "summary" in data and not isinstance(data["summary"], dict):
+            raise CheckFailure("structure", "summary: expected a JSON object")
+        if not isinstance(data["proof"], dict):
+            raise CheckFailure("structure", "proof: expected a JSON object")
+        model = data["model"]
+        if (model is None) != (data["system"] is None) or not (model is None or isinstance(model, str)):
+            raise CheckFailure("structure", "model: the system's name, or null exactly when system is null")
+        return fmt
+
+    def _load_gain(self, data: dict[str, Any], n: int) -> None:
+        self.A = mat(data["A"], n, n, "A")
+        self.B = mat(data["B"], n, 1, "B")
+        self.K = vec(data["K"], n, "K")
+        self.P = mat(data["P"], n, n, "P")
+        self.kappa = num(data["kappa"], "kappa")
+
+    def _check_common(self) -> None:
+        """Agreement of the fields written twice, and the Brunovsky form when a system is given."""
+        d, n = self.d, self.n
+        if self.system is not None:
+            if self.system.name != d["model"]:
+                raise CheckFailure("system", "system.name differs from model")
+            for i in range(n):
+                for j in range(n):
+                    if self.A[i][j] != (1 if j == i + 1 else 0):
+                        raise CheckFailure("system", "A: not the Brunovsky chain of integrators")
+                if self.B[i][0] != (1 if i == n - 1 else 0):
+                    raise CheckFailure("system", "B: not the Brunovsky input column")
+        self._witness_shapes()
+
+    def _witness_shapes(self) -> None:
+        for key in ("epsilon_lower", "level_upper"):
+            w = self.d[key]
+            if w is not None:
+                keys(w, key, required={"value", "point"})
+        if self.d["epsilon_lower"] is not None and self.system is None:
+            raise CheckFailure("structure", "epsilon_lower: needs the system definition (null for an abstract problem)")
+
+    def proof_keys(self, required: set[str]) -> dict[str, Any]:
+        return keys(self.d["proof"], "proof", required=required)
 
     # -- links -----------------------------------------------------------------------------------
     def check_gain(self) -> None:
@@ -483,65 +341,12 @@ class Certificate:
             raise CheckFailure("bound", "epsilon must be non-negative")
         if self.beta <= 0:
             raise CheckFailure("bound", "epsilon >= u_bar/u_scale: the tightened set is empty")
+        if self.level <= 0:
+            raise CheckFailure("bound", "level must be positive (E(P, 0) = {0} has no interior; see the claim)")
         if any(l > 0 or h < 0 for l, h in zip(self.lo, self.hi)):
             raise CheckFailure("bound", "the workspace does not contain the origin")
-        if self.level < 0:
-            raise CheckFailure("bound", "level must be non-negative")
-
-    def target(self, box: list[tuple[Q, Q]], grad: bool) -> tuple[arb, tuple[arb, ...]]:
-        nd = len(box)
-        if not grad:
-            us = constant(self.u_scale)
-            return value(self.phi, {n: ball(l, h) for n, (l, h) in zip(self.net.inputs, box)}) / us, ()
-        env = {}
-        for i, (name, (l, h)) in enumerate(zip(self.net.inputs, box)):
-            g = tuple(arb(int(i == j)) for j in range(nd)) if grad else (arb(0),) * nd
-            env[name] = (ball(l, h), g)
-        v, g = evaluate(self.phi, env, nd)
-        us = exact(self.u_scale)
-        return v / us, tuple(x / us for x in g)
-
-    def check_epsilon(self) -> int:
-        if self.system is None:
-            raise CheckFailure("epsilon", "no system definition: epsilon cannot be checked (abstract problem)")
-        tree = (self.d.get("proof") or {}).get("epsilon_tree")
-        if not isinstance(tree, list):
-            raise CheckFailure("epsilon", "proof.epsilon_tree: expected a pre-order list")
-        eps_a = exact(self.eps)
-        stack = [(list(self.lo), list(self.hi))]
-        leaves, pos = 0, 0
-        while stack:
-            if pos >= len(tree):
-                raise CheckFailure("epsilon", "proof.epsilon_tree ends before the box is tiled")
-            lo, hi = stack.pop()
-            t = tree[pos]
-            pos += 1
-            if t == -1:
-                leaves += 1
-                mid = [(a + b) / 2 for a, b in zip(lo, hi)]
-                vm, _ = self.target([(m, m) for m in mid], False)
-                gm = vm - self.net.forward_arb(mid)
-                _, gphi = self.target(list(zip(lo, hi)), True)
-                gn = self.net.clarke(lo, hi)
-                ub = abs(gm)
-                for i in range(len(lo)):
-                    ub += abs(gphi[i] - gn[i]) * exact((hi[i] - lo[i]) / 2)
-                if not ub <= eps_a:
-                    raise CheckFailure("epsilon", f"leaf box {[(float(a), float(b)) for a, b in zip(lo, hi)]}: error enclosure {ub.upper()} exceeds epsilon")
-                continue
-            if not isinstance(t, Q) or t.denominator != 1 or not 0 <= t < len(lo):
-                raise CheckFailure("epsilon", f"proof.epsilon_tree[{pos - 1}]: expected -1 or a split dimension")
-            i = int(t)
-            m = (lo[i] + hi[i]) / 2
-            right = (lo[:], hi[:])
-            right[0][i] = m
-            hi2 = hi[:]
-            hi2[i] = m
-            stack.append(right)
-            stack.append((lo, hi2))  # left child next (pre-order)
-        if pos != len(tree):
-            raise CheckFailure("epsilon", "proof.epsilon_tree has entries after the box is tiled")
-        return leaves
+        if abs(self.net.forward([Q(0)] * len(self.lo))) > self.beta:
+            raise CheckFailure("bound", "the origin violates the tightened constraint |N(0)| <= u_bar/u_scale - epsilon")
 
     def check_faces(self) -> None:
         for i, name in enumerate(self.net.inputs):
@@ -549,6 +354,15 @@ class Certificate:
             for b, side in ((self.hi[i], "upper"), (self.lo[i], "lower")):
                 if q > 0 and self.level * q > b * b:
                     raise CheckFailure("faces", f"E(P, level) leaves the workspace through {name} = {b} ({side})")
+
+    def check_system(self) -> int:
+        if self.system is None:
+            return 0
+        v_range = None
+        if "v" in self.net.inputs:
+            i = self.net.inputs.index("v")
+            v_range = (self.lo[i], self.hi[i])
+        return self.system.test_linearisation(P=self.P, K=self.K, level=self.level, v_range=v_range)
 
     def leaf_bound(self, rows: list[tuple[list[Q], Q]], y: Any, where: str) -> Q:
         ys = vec(y, len(rows), where)
@@ -559,7 +373,7 @@ class Certificate:
         return -sum((yv * r[1] for yv, r in zip(ys, rows) if yv), Q(0)) - quad(g, self.Pinv) / 4
 
     def check_inclusion(self) -> int:
-        tree = (self.d.get("proof") or {}).get("inclusion_tree")
+        tree = self.d["proof"].get("inclusion_tree")
         if not isinstance(tree, list):
             raise CheckFailure("inclusion", "proof.inclusion_tree: expected a pre-order list")
         n, net = self.n, self.net
@@ -570,7 +384,6 @@ class Certificate:
         widths = net.hidden
         # layer-1 pre-activations are affine in z: pre_j(z) = (W1_j T) z + b1_j
         pre1 = [([sum((w * self.T[i][c] for i, w in enumerate(row)), Q(0)) for c in range(n)], bj) for row, bj in zip(net.W[0], net.b[0])]
-        # stack items: (path rows, fixed {(k, j): active}, pre-order position checked on pop)
         stack: list[tuple[list[tuple[list[Q], Q]], dict[tuple[int, int], bool]]] = [([], {})]
         pos, leaves = 0, 0
         while stack:
@@ -581,7 +394,11 @@ class Certificate:
             pos += 1
             where = f"proof.inclusion_tree[{pos - 1}]"
             if "split" in node:
-                k, j = (int(num(v, where)) for v in node["split"])
+                keys(node, where, required={"split"})
+                sp = node["split"]
+                if not isinstance(sp, list) or len(sp) != 2:
+                    raise CheckFailure("structure", f"{where}.split: expected [layer, neuron]")
+                k, j = _int(sp[0], f"{where}.split[0]"), _int(sp[1], f"{where}.split[1]")
                 if not (0 <= k < len(widths) and 0 <= j < widths[k]) or (k, j) in fixed:
                     raise CheckFailure("inclusion", f"{where}: bad split neuron {(k, j)}")
                 if any((kk, jj) not in fixed for kk in range(k) for jj in range(widths[kk])):
@@ -595,15 +412,17 @@ class Certificate:
             leaves += 1
             allrows = rows + box_rows
             if "y" in node:
+                keys(node, where, required={"y"})
                 if self.leaf_bound(allrows, node["y"], f"{where}.y") < self.level:
                     raise CheckFailure("inclusion", f"{where}: leaf bound below the level")
                 continue
+            keys(node, where, required={"y+", "y-"})
             if len(fixed) != sum(widths):
                 raise CheckFailure("inclusion", f"{where}: a leaf with output rows needs every neuron fixed")
             c, c0 = self.preact(pre1, fixed, len(widths), 0)
             for s, key in ((1, "y+"), (-1, "y-")):
                 out = ([-s * v for v in c], s * c0 - self.beta)
-                if self.leaf_bound(allrows + [out], node.get(key), f"{where}.{key}") < self.level:
+                if self.leaf_bound(allrows + [out], node[key], f"{where}.{key}") < self.level:
                     raise CheckFailure("inclusion", f"{where}: violation piece (sign {s:+d}) bound below the level")
         if pos != len(tree):
             raise CheckFailure("inclusion", "proof.inclusion_tree has entries after every pattern is covered")
@@ -628,19 +447,22 @@ class Certificate:
         return cur[j]
 
     def check_witnesses(self) -> None:
-        el = self.d.get("epsilon_lower")
-        if el is not None and self.system is not None:
-            x = vec(el.get("point"), len(self.lo), "epsilon_lower.point")
+        el = self.d["epsilon_lower"]
+        if el is not None:
+            x = vec(el["point"], len(self.lo), "epsilon_lower.point")
             if any(not (l <= v <= h) for v, l, h in zip(x, self.lo, self.hi)):
                 raise CheckFailure("witnesses", "epsilon_lower.point lies outside the workspace")
-            v, _ = self.target([(t, t) for t in x], False)
+            try:
+                v, _ = self.target([(t, t) for t in x], False)
+            except DomainFailure as exc:
+                raise _relabel(exc, "witnesses", "epsilon_lower.point: phi_u undefined: ") from None
             err = abs(v - exact(self.net.forward(x)))
-            if not err >= exact(num(el.get("value"), "epsilon_lower.value")):
+            if not err >= exact(num(el["value"], "epsilon_lower.value")):
                 raise CheckFailure("witnesses", "epsilon_lower.value is not attained at its point")
-        lu = self.d.get("level_upper")
+        lu = self.d["level_upper"]
         if lu is not None:
-            z = vec(lu.get("point"), self.n, "level_upper.point")
-            if quad(z, self.P) > num(lu.get("value"), "level_upper.value"):
+            z = vec(lu["point"], self.n, "level_upper.point")
+            if quad(z, self.P) > num(lu["value"], "level_upper.value"):
                 raise CheckFailure("witnesses", "level_upper.point has z'Pz above level_upper.value")
             if not self.violates(z):
                 raise CheckFailure("witnesses", "level_upper.point does not violate the tightened constraint or leave the workspace")
@@ -652,15 +474,53 @@ class Certificate:
             return True
         return abs(self.net.forward(x)) >= self.beta
 
+    def check_refutation(self) -> dict[str, Any]:
+        cx = keys(self.d["counterexample"], "counterexample", required={"kind", "point"},
+                  optional=legacy(self.fmt, "counterexample"))
+        if cx["kind"] not in ("epsilon", "inclusion"):
+            raise CheckFailure("structure", "counterexample.kind: expected 'epsilon' or 'inclusion'")
+        if cx["kind"] == "epsilon":
+            if self.system is None:
+                raise CheckFailure("counterexample", "an epsilon counterexample needs the system definition")
+            x = vec(cx["point"], len(self.lo), "counterexample.point")
+            if any(not (l <= v <= h) for v, l, h in zip(x, self.lo, self.hi)):
+                raise CheckFailure("counterexample", "point outside the workspace")
+            try:
+                v, _ = self.target([(t, t) for t in x], False)
+            except DomainFailure as exc:
+                raise _relabel(exc, "counterexample", "phi_u undefined at the point: ") from None
+            if not abs(v - exact(self.net.forward(x))) > exact(self.eps):
+                raise CheckFailure("counterexample", "the error at the point does not exceed epsilon")
+        else:
+            self.check_gain()
+            z = vec(cx["point"], self.n, "counterexample.point")
+            x = [sum((t * v for t, v in zip(row, z)), Q(0)) for row in self.T]
+            outside = any(v > h or v < l for v, l, h in zip(x, self.lo, self.hi))
+            if quad(z, self.P) > self.level or not (outside or abs(self.net.forward(x)) > self.beta):
+                raise CheckFailure("counterexample", "the point is not in E(P, level) or satisfies the constraint")
+        return {"status": "refuted", "checked": True}
+
+    def check(self) -> dict[str, Any]:
+        status = self.d["status"]
+        if status == "inconclusive":
+            return {"status": "inconclusive", "checked": False, "format": self.fmt}
+        if status == "refuted":
+            out = self.check_refutation()
+            out["format"] = self.fmt
+            return out
+        self.proof_keys({"epsilon_tree", "inclusion_tree"})
+        self.check_gain()
+        self.check_bound()
+        self.check_faces()
+        points = self.check_system()
+        box_leaves = self.check_epsilon()
+        tree_leaves = self.check_inclusion()
+        self.check_witnesses()
+        return {"status": "verified", "checked": True, "format": self.fmt, "epsilon_leaves": box_leaves,
+                "inclusion_leaves": tree_leaves, "system_test_points": points}
+
 
 # ---------------------------------------------------------------- the direct method ----------
-class _FlatNames:
-    """Stands in for the network of a direct certificate: phi_u may read z1..zn and v = Kz."""
-
-    def __init__(self, n: int) -> None:
-        self.inputs = [f"z{i + 1}" for i in range(n)] + ["v"]
-
-
 class DirectCertificate(Certificate):
     """``"method": "direct"``: E(P, level) ⊆ {z : |phi_u(z, Kz)| <= u_bar}, phi_u defined on it, on
     phi_u alone. Link ``direct``: ``proof.direct_root`` contains E(P, level) (``lower_i <= 0 <= upper_i``,
@@ -668,27 +528,34 @@ class DirectCertificate(Certificate):
     ``epsilon_tree``, leaves are objects); an ``outside`` leaf's ``z0`` gives the tangent bound
     ``z'Pz >= 2 z0'Pz - z0'Pz0``, whose exact minimum over the box exceeds the level; on an ``inside``
     leaf the natural extension of phi_u(z, Kz) intersected with its mean-value form (forward-mode
-    gradient in z, domains checked) lies in [-u_bar, u_bar]."""
+    gradient in z, domains checked) lies in [-u_bar, u_bar]. ``network``, ``workspace`` and
+    ``epsilon_lower`` are null and ``epsilon`` is 0; ``system.workspace`` and
+    ``system.network_inputs`` belong to the model definition and take no part in the claim."""
 
     def __init__(self, data: Any) -> None:
-        if not isinstance(data, dict):
-            raise CheckFailure("structure", "certificate: expected a JSON object")
-        self.d, self.n = data, len(data.get("A") or [])
+        fmt = self._top(data)
+        self.d, self.fmt = data, fmt
+        self.n = len(data["A"]) if isinstance(data["A"], list) else 0
         n = self.n
         if n < 1:
             raise CheckFailure("structure", "A: expected an n x n matrix")
-        self.A, self.B = mat(data.get("A"), n, n, "A"), mat(data.get("B"), n, 1, "B")
-        self.K, self.P = vec(data.get("K"), n, "K"), mat(data.get("P"), n, n, "P")
-        self.kappa, self.u_bar = num(data.get("kappa"), "kappa"), num(data.get("u_bar"), "u_bar")
-        self.u_scale = num(data.get("u_scale", Q(1)), "u_scale")
-        self.eps, self.level = num(data.get("epsilon"), "epsilon"), num(data.get("level"), "level")
-        if self.eps != 0 or data.get("epsilon_lower") is not None or self.u_scale <= 0 or self.u_bar <= 0:
-            raise CheckFailure("structure", "a direct certificate has epsilon 0, no epsilon_lower, u_bar and u_scale > 0")
-        self.net, self.lo, self.hi, self.system = _FlatNames(n), [], [], data.get("system")  # type: ignore[assignment]
-        if self.system is None:
+        if data["network"] is not None or data["workspace"] is not None or data["epsilon_lower"] is not None:
+            raise CheckFailure("structure", "a direct certificate has null network, workspace and epsilon_lower")
+        self._load_gain(data, n)
+        self.u_bar, self.u_scale = num(data["u_bar"], "u_bar"), num(data["u_scale"], "u_scale")
+        self.eps, self.level = num(data["epsilon"], "epsilon"), num(data["level"], "level")
+        if self.eps != 0 or self.u_scale <= 0 or self.u_bar <= 0:
+            raise CheckFailure("structure", "a direct certificate has epsilon 0, u_bar and u_scale > 0")
+        if data["system"] is None:
             raise CheckFailure("structure", "a direct certificate needs the system definition")
-        self._load_system()
+        self.system = System(data["system"], n=n, fmt=fmt, inputs=None)
+        self.system.workspace_box()  # well-formed (not part of the claim)
+        if self.system.u_bar != self.u_bar or self.system.u_scale != self.u_scale:
+            raise CheckFailure("system", "system.u_bar / system.u_scale differ from u_bar / u_scale")
+        self.phi = self.system.phi_u
+        self.lo, self.hi = [], []
         self.beta = self.u_bar / self.u_scale
+        self._check_common()
 
     def enclose(self, box: list[tuple[Q, Q]], grad: bool, where: str) -> tuple[arb, tuple[arb, ...]]:
         """phi_u(z, Kz) over the box (v = Kz: exact range, gradient K) and, if ``grad``, its
@@ -700,50 +567,71 @@ class DirectCertificate(Certificate):
         env["v"] = (ball(sum((a for a, _ in v), Q(0)), sum((b for _, b in v), Q(0))), tuple(map(exact, self.K)) if grad else zero)
         try:
             return evaluate(self.phi, env, n)
-        except CheckFailure as exc:
-            raise CheckFailure("direct", f"{where}: {str(exc).split(': ', 1)[-1]}") from None
+        except DomainFailure as exc:
+            raise _relabel(exc, "direct", f"{where}: phi_u may be undefined: ") from None
+
+    def check_bound(self) -> None:
+        if self.level <= 0:
+            raise CheckFailure("bound", "level must be positive (E(P, 0) = {0} has no interior)")
 
     def check_direct(self) -> int:
-        proof = self.d.get("proof") or {}
-        root, tree, n, ub = proof.get("direct_root") or {}, proof.get("direct_tree"), self.n, exact(self.u_bar)
-        lo0, hi0 = vec(root.get("lower"), n, "proof.direct_root.lower"), vec(root.get("upper"), n, "proof.direct_root.upper")
+        proof = self.proof_keys({"direct_root", "direct_tree"})
+        root = keys(proof["direct_root"], "proof.direct_root", required={"lower", "upper"})
+        tree, n, ub = proof["direct_tree"], self.n, exact(self.u_bar)
+        lo0, hi0 = vec(root["lower"], n, "proof.direct_root.lower"), vec(root["upper"], n, "proof.direct_root.upper")
         for i in range(n):
             if not (lo0[i] <= 0 <= hi0[i] and min(lo0[i] ** 2, hi0[i] ** 2) >= self.level * self.Pinv[i][i]):
                 raise CheckFailure("direct", f"proof.direct_root does not contain E(P, level) along z{i + 1}")
         if not isinstance(tree, list):
             raise CheckFailure("direct", "proof.direct_tree: expected a pre-order list")
-        stack, pos = [(lo0, hi0)], 0
+        stack, pos = [(lo0, hi0, 0)], 0
         while stack:
             if pos >= len(tree):
                 raise CheckFailure("direct", "proof.direct_tree ends before the root box is tiled")
-            (lo, hi), t, where = stack.pop(), tree[pos], f"proof.direct_tree[{pos}]"
+            (lo, hi, depth), t, where = stack.pop(), tree[pos], f"proof.direct_tree[{pos}]"
             pos += 1
             box = list(zip(lo, hi))
             if isinstance(t, Q) and t.denominator == 1 and 0 <= t < n:
+                if depth >= MAX_BISECTIONS:
+                    raise CheckFailure("structure", f"{where}: deeper than {MAX_BISECTIONS} bisections")
                 i = int(t)
                 left, right = hi[:], lo[:]
                 left[i] = right[i] = (lo[i] + hi[i]) / 2
-                stack += [(right, hi), (lo, left)]  # left child next (pre-order)
+                stack += [(right, hi, depth + 1), (lo, left, depth + 1)]  # left child next (pre-order)
             elif isinstance(t, dict) and t.get("kind") == "outside":
-                z0 = vec(t.get("z0"), n, f"{where}.z0")
+                keys(t, where, required={"kind", "z0"})
+                z0 = vec(t["z0"], n, f"{where}.z0")
                 g = [2 * sum((self.P[i][j] * z0[j] for j in range(n)), Q(0)) for i in range(n)]
                 low = sum((min(gi * l, gi * h) for gi, (l, h) in zip(g, box)), Q(0)) - quad(z0, self.P)
                 if not low > self.level:
-                    raise CheckFailure("direct", f"{where}: outside leaf: tangent bound {float(low)} does not exceed the level")
+                    raise CheckFailure("direct", f"{where}: outside leaf: the tangent bound does not exceed the level")
             elif isinstance(t, dict) and t.get("kind") == "inside":
+                keys(t, where, required={"kind"})
                 nat, d = self.enclose(box, True, where)
                 if not (nat >= -ub and nat <= ub):  # natural extension too wide: the mean-value form
                     mv, _ = self.enclose([((l + h) / 2,) * 2 for l, h in box], False, where)
                     for di, (l, h) in zip(d, box):
                         mv += di * ball((l - h) / 2, (h - l) / 2)
                     if not ((nat >= -ub or mv >= -ub) and (nat <= ub or mv <= ub)):
-                        where += f" (box {[(float(l), float(h)) for l, h in box]})"
-                        raise CheckFailure("direct", f"{where}: inside leaf: |phi_u| may exceed u_bar")
+                        raise CheckFailure("direct", f"{where} (box {_box(lo, hi)}): inside leaf: |phi_u| may exceed u_bar")
             else:
                 raise CheckFailure("direct", f"{where}: expected a split dimension or an inside/outside leaf")
         if pos != len(tree):
             raise CheckFailure("direct", "proof.direct_tree has entries after the root box is tiled")
         return sum(1 for t in tree if isinstance(t, dict))
+
+    def check_system(self) -> int:
+        assert self.system is not None
+        return self.system.test_linearisation(P=self.P, K=self.K, level=self.level, v_range=None)
+
+    def check_witnesses(self) -> None:
+        lu = self.d["level_upper"]
+        if lu is not None:
+            z = vec(lu["point"], self.n, "level_upper.point")
+            if quad(z, self.P) > num(lu["value"], "level_upper.value"):
+                raise CheckFailure("witnesses", "level_upper.point has z'Pz above level_upper.value")
+            if not self.violates(z):
+                raise CheckFailure("witnesses", "level_upper.point does not violate |phi_u| <= u_bar")
 
     def violates(self, z: list[Q]) -> bool:
         """|phi_u(z, Kz)| >= u_bar certainly (a point where phi_u may be undefined does not count)."""
@@ -753,76 +641,49 @@ class DirectCertificate(Certificate):
             return False
         return bool(u >= exact(self.u_bar) or u <= -exact(self.u_bar))
 
+    def check(self) -> dict[str, Any]:
+        status = self.d["status"]
+        if status == "inconclusive":
+            return {"status": "inconclusive", "checked": False, "format": self.fmt}
+        if status != "verified":
+            raise CheckFailure("structure", f"status: a direct certificate is verified or inconclusive, found {status!r}")
+        self.check_gain()
+        self.check_bound()
+        leaves = self.check_direct()
+        points = self.check_system()
+        self.check_witnesses()
+        return {"status": "verified", "checked": True, "format": self.fmt, "method": "direct",
+                "direct_leaves": leaves, "system_test_points": points}
 
-def _check_direct(data: dict[str, Any]) -> dict[str, Any]:
-    cert = DirectCertificate(data)
-    status = data.get("status")
-    if status == "inconclusive":
-        return {"status": "inconclusive", "checked": False}
-    if status != "verified":
-        raise CheckFailure("structure", f"status: a direct certificate is verified or inconclusive, found {status!r}")
-    cert.check_gain()
-    cert.check_bound()  # the workspace checks are vacuous here: a direct certificate has none
-    leaves = cert.check_direct()
-    cert.check_witnesses()
-    return {"status": "verified", "checked": True, "method": "direct", "direct_leaves": leaves}
+
+# ---------------------------------------------------------------- entry point ----------------
+def _guarded(run: Any) -> Any:
+    saved = ctx.prec
+    ctx.prec = PREC
+    try:
+        return run()
+    except CheckFailure:
+        raise
+    except (RecursionError, MemoryError, OverflowError) as exc:
+        raise CheckFailure("structure", f"the certificate exceeds the kernel's limits ({type(exc).__name__})") from None
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError, ZeroDivisionError) as exc:
+        raise CheckFailure("structure", f"malformed certificate ({type(exc).__name__}: {str(exc)[:120]})") from None
+    finally:
+        ctx.prec = saved
 
 
 def check_certificate(data: Any) -> dict[str, Any]:
     """Check every link; returns a summary, raises :class:`CheckFailure` at the first failing link.
 
     A ``"refuted"`` certificate is valid when its counterexample re-evaluates as one; an
-    ``"inconclusive"`` one has nothing to check and is reported as such. Malformed data that slips
-    past the explicit shape checks is reported as a ``structure`` failure, never as valid."""
-    saved = ctx.prec
-    ctx.prec = PREC
-    try:
-        return _check(data)
-    except CheckFailure:
-        raise
-    except (TypeError, AttributeError, KeyError, IndexError, ValueError, ZeroDivisionError) as exc:
-        raise CheckFailure("structure", f"malformed certificate ({type(exc).__name__}: {exc})") from None
-    finally:
-        ctx.prec = saved
+    ``"inconclusive"`` one claims nothing (its structure is still checked). Malformed data that
+    slips past the explicit shape checks is reported as a ``structure`` failure, never as valid."""
 
+    def run() -> dict[str, Any]:
+        if isinstance(data, dict) and data.get("method") == "direct":
+            return DirectCertificate(data).check()
+        if isinstance(data, dict) and "method" in data:
+            raise CheckFailure("structure", "method: expected 'direct' or no method field")
+        return Certificate(data).check()
 
-def _check(data: Any) -> dict[str, Any]:
-    if isinstance(data, dict) and data.get("method") == "direct":
-        return _check_direct(data)
-    cert = Certificate(data)
-    status = data.get("status")
-    if status == "inconclusive":
-        return {"status": "inconclusive", "checked": False}
-    if status == "refuted":
-        return check_refutation(cert, data.get("counterexample"))
-    if status != "verified":
-        raise CheckFailure("structure", f"status: expected verified, refuted or inconclusive, found {status!r}")
-    cert.check_gain()
-    cert.check_bound()
-    box_leaves = cert.check_epsilon()
-    cert.check_faces()
-    tree_leaves = cert.check_inclusion()
-    cert.check_witnesses()
-    return {"status": "verified", "checked": True, "epsilon_leaves": box_leaves, "inclusion_leaves": tree_leaves}
-
-
-def check_refutation(cert: Certificate, cx: Any) -> dict[str, Any]:
-    if not isinstance(cx, dict) or cx.get("kind") not in ("epsilon", "inclusion"):
-        raise CheckFailure("counterexample", "expected {'kind': 'epsilon'|'inclusion', 'point': [...]}")
-    if cx["kind"] == "epsilon":
-        if cert.system is None:
-            raise CheckFailure("counterexample", "an epsilon counterexample needs the system definition")
-        x = vec(cx.get("point"), len(cert.lo), "counterexample.point")
-        if any(not (l <= v <= h) for v, l, h in zip(x, cert.lo, cert.hi)):
-            raise CheckFailure("counterexample", "point outside the workspace")
-        v, _ = cert.target([(t, t) for t in x], False)
-        if not abs(v - exact(cert.net.forward(x))) > exact(cert.eps):
-            raise CheckFailure("counterexample", "the error at the point does not exceed epsilon")
-    else:
-        cert.check_gain()
-        z = vec(cx.get("point"), cert.n, "counterexample.point")
-        x = [sum((t * v for t, v in zip(row, z)), Q(0)) for row in cert.T]
-        outside = any(v > h or v < l for v, l, h in zip(x, cert.lo, cert.hi))
-        if quad(z, cert.P) > cert.level or not (outside or abs(cert.net.forward(x)) > cert.beta):
-            raise CheckFailure("counterexample", "the point is not in E(P, level) or satisfies the constraint")
-    return {"status": "refuted", "checked": True}
+    return _guarded(run)

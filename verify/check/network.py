@@ -1,0 +1,99 @@
+"""The certificate's ReLU network with exact rational weights, its exact forward pass, its
+``arb`` forward pass and the enclosure of its Clarke generalised gradient over a box."""
+
+from __future__ import annotations
+
+from fractions import Fraction as Q
+from typing import Any
+
+from flint import arb, fmpq
+
+from .numbers import CheckFailure, ball, exact, mat, vec
+
+class Net:
+    """The certificate's network with exact rational weights."""
+
+    def __init__(self, d: Any) -> None:
+        if not isinstance(d, dict) or not isinstance(d.get("inputs"), list) or not isinstance(d.get("layers"), list):
+            raise CheckFailure("structure", "network: expected 'inputs' and 'layers'")
+        if not all(isinstance(s, str) for s in d["inputs"]):
+            raise CheckFailure("structure", "network.inputs: expected a list of names")
+        self.inputs = list(d["inputs"])
+        self.W: list[list[list[Q]]] = []
+        self.b: list[list[Q]] = []
+        fan = len(self.inputs)
+        for k, layer in enumerate(d["layers"]):
+            if not isinstance(layer, dict) or set(layer) != {"weight", "bias"}:
+                raise CheckFailure("structure", f"network.layers[{k}]: expected an object with 'weight' and 'bias' only")
+            w = layer.get("weight")
+            if not isinstance(w, list) or not w:
+                raise CheckFailure("structure", f"network.layers[{k}].weight: expected a matrix")
+            self.W.append(mat(w, len(w), fan, f"network.layers[{k}].weight"))
+            self.b.append(vec(layer.get("bias"), len(w), f"network.layers[{k}].bias"))
+            fan = len(w)
+        if fan != 1 or not self.W:
+            raise CheckFailure("structure", "network: the last layer must have one output")
+        self.Wa = [[[exact(x) for x in row] for row in W] for W in self.W]
+        self.ba = [[exact(x) for x in b] for b in self.b]
+
+    @property
+    def hidden(self) -> list[int]:
+        return [len(b) for b in self.b[:-1]]
+
+    def forward(self, x: list[Q]) -> Q:
+        h = x
+        for k, (W, b) in enumerate(zip(self.W, self.b)):
+            h = [sum((w * v for w, v in zip(row, h)), bj) for row, bj in zip(W, b)]
+            if k < len(self.W) - 1:
+                h = [max(v, Q(0)) for v in h]
+        return h[0]
+
+    def forward_arb(self, x: list[Q]) -> arb:
+        """Enclosure of N(x) in ball arithmetic (a ReLU of a ball that may straddle 0 is
+        enclosed by the union of the ball's non-negative part and 0)."""
+        h = [exact(v) for v in x]
+        last = len(self.Wa) - 1
+        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
+            h = [_dot(row, h, bj) for row, bj in zip(W, b)]
+            if k < last:
+                h = [_relu(v) for v in h]
+        return h[0]
+
+    def clarke(self, lo: list[Q], hi: list[Q]) -> list[arb]:
+        """Enclosure of the Clarke generalized gradient of N over the box [lo, hi]: each neuron's
+        derivative factor is 1 where its pre-activation ball is certainly positive, 0 where it is
+        certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure)."""
+        h = [ball(a, b) for a, b in zip(lo, hi)]
+        J: list[list[arb]] | None = None  # Jacobian of the current layer w.r.t. the inputs
+        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
+            pre = [_dot(row, h, bj) for row, bj in zip(W, b)]
+            Jk = [list(row) for row in W] if J is None else [
+                [sum((W[r][m] * J[m][c] for m in range(len(J))), arb(0)) for c in range(len(lo))] for r in range(len(W))
+            ]
+            if k == len(self.Wa) - 1:
+                return Jk[0]
+            for r, p in enumerate(pre):
+                s = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
+                Jk[r] = [s * v for v in Jk[r]]
+            J = Jk
+            h = [_relu(p) for p in pre]
+        raise AssertionError("unreachable")
+
+
+_ONE, _ZERO = arb(1), arb(0)
+_UNIT = arb(fmpq(1, 2), fmpq(1, 2))  # a ball containing [0, 1]
+
+
+def _dot(row: list[arb], h: list[arb], b: arb) -> arb:
+    s = b
+    for w, v in zip(row, h):
+        s += w * v
+    return s
+
+
+def _relu(v: arb) -> arb:
+    if v >= 0:
+        return v
+    if v <= 0:
+        return _ZERO
+    return _ZERO.union(v.upper())  # [0, sup v] contains max(v, 0) for every v in the ball
