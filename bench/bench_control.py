@@ -14,6 +14,10 @@ Usage::
 
 ``--figure`` draws the trajectories (paper Fig. CompareControllers; needs matplotlib).
 Timings are wall-clock on a shared machine: noisy. Not a test.
+
+Every run reads its certificate through the trusted kernel (:func:`verify.control.run`): a certificate
+the kernel rejects stops the benchmark (exit 1, one line on stderr, nothing written); a run whose
+inputs violate ``|u| <= u_bar`` is flagged in the table and makes the exit status 1.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from verify.control import NotApplicableError, run
+from verify.errors import VerifyError
 
 #: The paper's Table compCost (ms): (case, controller) -> (max, mean); None where not applicable.
 PAPER: dict[tuple[int, str], tuple[float, float] | None] = {
@@ -128,7 +133,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Table compCost on Quad1D: {platform.python_implementation()} {platform.python_version()}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, casadi {casadi.__version__}; "
           f"dt = 0.02 s, median of {args.repeat} runs")
-    rows = [_cell(case, c, args.repeat) for case in (1, 2) for c in ORDER]
+    try:
+        rows = [_cell(case, c, args.repeat) for case in (1, 2) for c in ORDER]
+    except VerifyError as exc:  # CertificateRejected, or a certificate that cannot be read
+        sys.stderr.write(f"bench_control: {str(exc).splitlines()[0]}; nothing written\n")
+        return 1
     head = f"{'case':>4} {'ctrl':>5} | {'ours max':>9} {'ours mean':>9} | {'paper max':>9} {'paper mean':>10} | {'max ratio':>9} {'mean ratio':>10} | target | horizon / notes"
     print(head)
     print("-" * len(head))
@@ -153,6 +162,10 @@ def main(argv: list[str] | None = None) -> int:
         _figure(rows, args.figure)
     if args.json:
         args.json.write_text(json.dumps([{k: v for k, v in r.items() if k != "_result"} for r in rows], indent=1) + "\n")
+    violated = [f"case {r['case']} {r['controller']}" for r in rows if r["applicable"] and not r["constraint_ok"]]
+    if violated:
+        sys.stderr.write(f"bench_control: input bound violated in {', '.join(violated)}\n")
+        return 1
     return 0
 
 

@@ -1,8 +1,8 @@
 """Benchmark: certified epsilon (box tree), the kernel's check of that tree, and the MILP second pass.
 
 For each model with a network: :func:`verify.errorbound.certify_epsilon` (leaves, seconds, ratio
-epsilon / witness), the trusted kernel's ``check_epsilon`` on the tree (seconds, after a JSON round
-trip, as a certificate is read), and optionally :func:`verify.errorbound.search_error_counterexample`
+epsilon / witness), the trusted kernel's ``check_error_bound`` on the tree (seconds, after a JSON
+round trip, as a certificate is read), and optionally :func:`verify.errorbound.search_error_counterexample`
 for a claim of epsilon x 1.05 (expected: verified) and of the witness x 0.99 (expected: refuted).
 
 Usage::
@@ -17,7 +17,6 @@ shared machine: noisy. Not a test.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from fractions import Fraction
@@ -35,61 +34,18 @@ from verify.model import load_model  # noqa: E402
 from verify.network import ReluNetwork, load_network  # noqa: E402
 
 
-def epsilon_certificate(model: Any, net: ReluNetwork, res: EpsilonResult, system: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The smallest certificate the kernel's ``check_epsilon`` reads (gain entries are placeholders:
-    that link is not checked here)."""
-    n = model.n
-    return {
-        "network": net.to_dict(),
-        "A": [[1 if j == i + 1 else 0 for j in range(n)] for i in range(n)],
-        "B": [[1 if i == n - 1 else 0] for i in range(n)],
-        "K": ["-1"] * n,
-        "P": [["1" if i == j else "0" for j in range(n)] for i in range(n)],
-        "kappa": "1",
-        "level": "0",
-        "workspace": {"lower": list(res.box_lower), "upper": list(res.box_upper)},
-        "u_bar": str(model.to_dict()["u_bar"]),
-        "u_scale": str(model.to_dict()["u_scale"]),
-        "epsilon": res.epsilon,
-        "epsilon_lower": res.epsilon_lower(),
-        "system": model.to_dict() if system is None else system,
-        "status": "verified",
-        "proof": {"epsilon_tree": list(res.tree)},
-    }
-
-
-def pruned_system(model: Any) -> dict[str, Any]:
-    """``model.to_dict()`` without the definitions phi_u does not use (see the kernel note below)."""
-    s = model.to_dict()
-    text = s["maps"]["phi_u"]
-    defs = s.get("definitions") or {}
-    used: set[str] = set()
-    frontier = [text]
-    while frontier:
-        src = frontier.pop()
-        for name, body in defs.items():
-            if name not in used and name in src.replace("(", " ").replace(")", " ").replace("*", " ").replace("+", " ").replace("-", " ").replace("/", " ").split():
-                used.add(name)
-                frontier.append(body)
-    s["definitions"] = {k: v for k, v in defs.items() if k in used}
-    return s
-
-
 def kernel_check(model: Any, net: ReluNetwork, res: EpsilonResult) -> tuple[float, int, str]:
-    from verify.check import kernel
+    """The trusted kernel's public error-bound check (:func:`verify.check.check_error_bound`) on the
+    claim document of :func:`verify.audit.error_bound_claim`, after a JSON round trip (as a file is read)."""
+    from verify.audit import kernel_check_epsilon
+    from verify.check import CheckFailure
 
-    for label, system in (("full system", None), ("definitions pruned", pruned_system(model))):
-        cert = kernel.load_exact(json.dumps(epsilon_certificate(model, net, res, system)))
-        try:
-            t = time.perf_counter()
-            c = kernel.Certificate(cert)
-            leaves = c.check_epsilon()
-            c.check_witnesses()
-            return time.perf_counter() - t, leaves, label
-        except kernel.CheckFailure as exc:
-            print(f"    kernel ({label}): REJECTED: {exc}")
-            if exc.link != "structure":
-                break
+    try:
+        t = time.perf_counter()
+        leaves = kernel_check_epsilon(model, net, res.epsilon, res.tree)
+        return time.perf_counter() - t, leaves, "check_error_bound"
+    except CheckFailure as exc:
+        print(f"    kernel: REJECTED: {exc}")
     return float("nan"), 0, "rejected"
 
 
@@ -122,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_kernel:
             secs, leaves, label = kernel_check(model, net, res)
             if leaves:
-                print(f"  kernel check_epsilon ({label}): accepted {leaves} leaves in {secs:.2f} s "
+                print(f"  kernel {label}: accepted {leaves} leaves in {secs:.2f} s "
                       f"({1e6 * secs / leaves:.0f} us per leaf)")
         if args.search:
             for claim, label in ((Fraction(res.epsilon) * Fraction(105, 100), "epsilon x 1.05"),

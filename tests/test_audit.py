@@ -252,3 +252,19 @@ def test_network_facts_agree_with_sampling(data: st.DataObject) -> None:
         assert np.all(pres[:, index.index(pair)] >= -1e-9)
     for pair in facts.stable_inactive:
         assert np.all(pres[:, index.index(pair)] <= 1e-9)
+
+
+def test_the_claim_is_checked_by_the_kernels_public_error_bound_check(paper_model, paper_net) -> None:  # type: ignore[no-untyped-def]
+    """The audit's epsilon proof goes through ``check_error_bound`` on a plain claim document (no dummy
+    gain, no level-0 certificate, no kernel internals); a false claim on the same tree fails its link."""
+    from verify.audit import error_bound_claim, kernel_check_epsilon
+    from verify.check import CheckFailure
+    from verify.errorbound import certify_epsilon
+
+    eps = certify_epsilon(paper_model, paper_net)
+    doc = error_bound_claim(paper_model, paper_net, eps.epsilon, eps.tree)
+    assert set(doc) == {"network", "workspace", "system", "u_bar", "u_scale", "epsilon", "epsilon_tree"}
+    assert kernel_check_epsilon(paper_model, paper_net, eps.epsilon, eps.tree) == eps.leaves
+    with pytest.raises(CheckFailure) as exc:
+        kernel_check_epsilon(paper_model, paper_net, str(Fraction(eps.epsilon) / 2), eps.tree)
+    assert exc.value.link == "epsilon"

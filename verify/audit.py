@@ -60,6 +60,7 @@ __all__ = [
     "NetworkFacts",
     "audit_network",
     "decide_claim",
+    "error_bound_claim",
     "kernel_check_epsilon",
     "load_audited_network",
     "network_facts",
@@ -251,30 +252,36 @@ def load_audited_network(path: str | Path, model: FlatModel) -> tuple[ReluNetwor
 # ------------------------------------------------------------------------------------------------
 # The kernel's epsilon link on a bare box tree
 # ------------------------------------------------------------------------------------------------
+def error_bound_claim(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int]) -> dict[str, Any]:
+    """The error-bound claim document that :func:`verify.check.check_error_bound` checks:
+    ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` over the model's workspace, with its box tree
+    (fields as in a certificate: the network and the system embedded, exact decimals)."""
+    from .certificate import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL, exact_str
+
+    lo, hi = model.workspace_exact
+    full = net.to_dict()
+    system = model.to_dict()
+    return {  # only what the claim states: informational fields (training box, descriptions) left out
+        "network": {k: full[k] for k in NETWORK_CLAIM_KEYS if k in full},
+        "workspace": {"lower": [exact_str(v) for v in lo], "upper": [exact_str(v) for v in hi]},
+        "system": {k: v for k, v in system.items() if k not in SYSTEM_INFORMATIONAL},
+        "u_bar": exact_str(model.u_bar_exact),
+        "u_scale": exact_str(model.u_scale_exact),
+        "epsilon": epsilon,
+        "epsilon_tree": list(tree),
+    }
+
+
 def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int]) -> int:
-    """Re-check ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` with the trusted kernel's epsilon link
-    (exact rationals and ``arb``) on the box tree ``tree`` over the model's workspace.
+    """Re-check ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` with the trusted kernel
+    (:func:`verify.check.check_error_bound`: exact rationals and ``arb``) on the box tree ``tree``
+    over the model's workspace. The kernel reads the claim from its JSON text, exactly.
 
     Returns the number of leaves; raises :class:`verify.check.CheckFailure` if a leaf fails.
     """
-    from flint import ctx
+    from .check import check_error_bound, load_exact
 
-    from .certificate import assemble
-    from .check.kernel import PREC, Certificate, load_exact
-    from .gains import Gain
-
-    n = model.n
-    dummy = Gain(name="epsilon-only", kind="preset", K_exact=(Fraction(0),) * n,
-                 P_exact=tuple(tuple(Fraction(int(i == j)) for j in range(n)) for i in range(n)), kappa_exact=Fraction(1))
-    data = assemble(model=model, network=net, gain=dummy, workspace=model.workspace_exact, epsilon=epsilon,
-                    epsilon_lower=None, level="0", level_upper=None, status="verified",
-                    proof={"epsilon_tree": list(tree)}, summary={})
-    saved = ctx.prec
-    ctx.prec = PREC
-    try:
-        return Certificate(load_exact(json.dumps(data))).check_epsilon()
-    finally:
-        ctx.prec = saved
+    return check_error_bound(load_exact(json.dumps(error_bound_claim(model, net, epsilon, tree)), "error-bound claim"))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -134,7 +134,7 @@ def point_str(z: np.ndarray) -> list[str]:
 # ------------------------------------------------------------------------------------------------
 # reading a certificate for use: the kernel first, always
 # ------------------------------------------------------------------------------------------------
-_CHECKED: dict[tuple[str, str], tuple[dict[str, Any], dict[str, Any]]] = {}
+_CHECKED: dict[tuple[str, str], tuple[bytes, dict[str, Any]]] = {}
 
 
 def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -171,15 +171,15 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
         raise InputError(f"{p}: cannot read the certificate ({exc.strerror or exc})") from None
     key = (str(p.resolve()), hashlib.sha256(raw).hexdigest())
     hit = _CHECKED.get(key)
-    if hit is not None:
-        return hit
-    try:
-        exact_data = read_certificate_bytes(raw, str(p))
-        verdict = check_certificate(exact_data)
-    except CheckFailure as exc:
-        if exc.link == "structure":
-            raise InputError(f"{p}: {exc}") from None
-        raise CertificateRejected(f"{p}: rejected by the kernel: {exc}", link=exc.link) from None
-    data = json.loads(raw.decode("utf-8"))
-    _CHECKED[key] = (data, verdict)
-    return data, verdict
+    if hit is None:
+        try:
+            exact_data = read_certificate_bytes(raw, str(p))
+            verdict = check_certificate(exact_data)
+        except CheckFailure as exc:
+            msg = str(exc).split(": ", 1)[1]
+            if exc.link == "structure":
+                raise InputError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
+            raise CertificateRejected(f"{p}: rejected by the kernel: {exc}", link=exc.link) from None
+        hit = _CHECKED[key] = (raw, verdict)
+    # a fresh parse for every caller: nobody can alter what the next caller receives
+    return json.loads(hit[0].decode("utf-8")), dict(hit[1])

@@ -188,6 +188,9 @@ def test_shipped_certificates_are_format2_and_report_the_system_test() -> None:
         (lambda c: c["system"]["definitions"].update({"nu": "nu + 1"}), "refers to itself"),
         (lambda c: c["system"]["maps"].__setitem__("phi_u", "__import__('os')"), "unsupported|unknown"),
         (lambda c: c["proof"].__setitem__("epsilon_tree", [0] * 300 + [-1] * 301), "bisections"),
+        (lambda c: c.update(A=[[0] * 30 for _ in range(30)]), "1 <= n <= 24"),
+        (lambda c: c["network"]["layers"].insert(0, {"weight": [[0, 0, 0]] * 5000, "bias": [0] * 5000}), "hidden neurons"),
+        (lambda c: c["network"].__setitem__("layers", [c["network"]["layers"][0]] * 40), "layers"),
     ],
 )
 def test_limits_fail_fast_as_structure_errors(paper: dict[str, Any], edit: Any, match: str) -> None:

@@ -1,4 +1,5 @@
-"""Shared fixtures of the controller tests: the model, the certificates and cached closed-loop runs.
+"""Shared fixtures of the controller tests: the model, the certificates (each checked by the kernel once
+per session: about 4 s each) and cached closed-loop runs.
 
 Each (controller, case) run at the default settings is simulated once per session and shared by the
 tests that inspect it (constraint, convergence, monotonicity, feasibility).

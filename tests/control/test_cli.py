@@ -46,7 +46,7 @@ def test_fmpc_with_an_unverified_certificate(capsys, tmp_path):
     p = tmp_path / "c.json"
     p.write_text(json.dumps(cert))
     code, d = run_json(capsys, "--controller", "fmpc", "--case", "1", "--certificate", str(p))
-    assert code == 3 and d["applicable"] is False and "status 'inconclusive'" in d["reason"]
+    assert code == 3 and d["applicable"] is False and "the kernel finds" in d["reason"] and "'inconclusive'" in d["reason"]
 
 
 def test_fmpc_short_run_with_a_given_horizon(capsys):
@@ -92,3 +92,95 @@ def test_every_default_run(capsys, controller, case):
         pytest.importorskip("casadi")
     code, d = run_json(capsys, "--controller", controller, "--case", str(case))
     assert code == 0 and KEYS <= d.keys() and d["constraint_ok"] and d["converged"]
+
+
+# ------------------------------------------------------------------------------------------------
+# the trust boundary: the kernel decides, never the certificate's status string (issue 9, item 2)
+# ------------------------------------------------------------------------------------------------
+PAPER = PROOFS / "quad1d_paper.json"  # a quad1d certificate the kernel checks in a fraction of a second
+
+
+def _tampered(tmp_path, source, name="tampered.json", **over):
+    d = json.loads(source.read_text())
+    d.update(over)
+    p = tmp_path / name
+    p.write_text(json.dumps(d))
+    return p
+
+
+def _refused(capsys, argv, path, link):
+    """Exit 1, nothing on stdout, one line on stderr naming the file and the failed link."""
+    code = main(argv)
+    cap = capsys.readouterr()
+    assert code == 1, cap
+    assert cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and f"rejected by the kernel: {link}" in lines[0], cap.err
+
+
+@pytest.mark.parametrize("controller", ["clf", "erg"])
+@pytest.mark.parametrize("json_flag", [[], ["--json"]])
+def test_a_certificate_the_kernel_rejects_is_refused(capsys, tmp_path, controller, json_flag):
+    p = _tampered(tmp_path, PAPER, level="5")  # status still "verified"
+    _refused(capsys, ["quad1d", "--controller", controller, "--x0", "-1", "-0.3", "0.05", "--t-final", "1",
+                      "--certificate", str(p), *json_flag], p, "faces")
+
+
+def test_a_broken_proof_under_a_verified_status_is_refused(capsys, tmp_path):
+    d = json.loads(PAPER.read_text())
+    d["proof"]["inclusion_tree"][3]["y"][2] = 1.0  # one multiplier of one leaf
+    assert d["status"] == "verified"
+    p = tmp_path / "broken.json"
+    p.write_text(json.dumps(d))
+    _refused(capsys, ["quad1d", "--controller", "clf", "--x0", "-1", "-0.3", "0.05", "--certificate", str(p)],
+             p, "inclusion")
+
+
+def test_a_tampered_fmpc_terminal_set_is_refused(capsys, tmp_path):
+    p = _tampered(tmp_path, PROOFS / "quad1d_fmpc.json", level="50")
+    _refused(capsys, ["quad1d", "--controller", "fmpc", "--case", "1", "--horizon", "23", "--t-final", "0.1",
+                      "--certificate", str(p), "--json"], p, "faces")
+
+
+@pytest.mark.parametrize("controller", ["clf", "erg"])
+def test_an_inconclusive_certificate_is_not_applicable(capsys, tmp_path, controller):
+    p = _tampered(tmp_path, PAPER, status="inconclusive")
+    code, d = run_json(capsys, "--controller", controller, "--x0", "-1", "-0.3", "0.05", "--certificate", str(p))
+    assert code == 3 and d["applicable"] is False and "the kernel finds" in d["reason"]
+
+
+def test_the_checked_certificate_is_recorded(capsys):
+    code, d = run_json(capsys, "--controller", "clf", "--x0", "-1", "-0.3", "0.05", "--t-final", "0.1",
+                       "--certificate", str(PAPER))
+    assert code == 0
+    rec = d["settings"]["certificate"]
+    assert rec["status"] == "verified" and rec["kernel"]["checked"] is True and rec["gain"] == "paper_clf"
+
+
+def test_a_certificate_is_used_only_for_the_system_it_was_checked_for(capsys, tmp_path):
+    import shutil
+
+    folder = tmp_path / "quad1d"  # the same name, another plant (tau = 0.25)
+    shutil.copytree(PROOFS.parent / "models" / "quad1d", folder)
+    toml = folder / "model.toml"
+    text = toml.read_text()
+    assert 'tau = "0.2"' in text
+    toml.write_text(text.replace('tau = "0.2"', 'tau = "0.25"'))
+    code = main([str(folder), "--controller", "erg", "--x0", "-1", "-0.3", "0.05", "--certificate", str(PAPER)])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert str(PAPER) in err and "system.parameters: the certificate was checked for another system" in err
+
+
+def test_a_simulation_violating_the_input_bound_does_not_exit_0(capsys):
+    # the ERG sampled every 0.5 s from case 2 overshoots |u| <= u_bar (a sampling effect)
+    code, d = run_json(capsys, "--controller", "erg", "--case", "2", "--dt", "0.5", "--t-final", "10")
+    assert code == 1 and d["constraint_ok"] is False and d["violations"] > 0 and d["max_abs_u"] > d["u_bar"]
+    code = main(["quad1d", "--controller", "erg", "--case", "2", "--dt", "0.5", "--t-final", "10"])
+    cap = capsys.readouterr()
+    assert code == 1 and "VIOLATED" in cap.out and "input bound violated" in cap.err
+
+
+def test_qmpc_takes_no_certificate(capsys):
+    code = main(["quad1d", "--controller", "qmpc", "--case", "1", "--certificate", str(PAPER)])
+    assert code == 2 and "qmpc controller uses no certificate" in capsys.readouterr().err

@@ -8,6 +8,7 @@ about 3 %, max 1.634 against c = 1.683 in case 2).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -94,20 +95,20 @@ def test_not_applicable_far_outside(quad1d, clf_cert):
         erg.reset([0.0, 3.0, 0.0])
 
 
-def test_phi_u_depending_on_z1_is_refused():
+def test_phi_u_depending_on_z1_is_refused(clf_cert):
     air = load_model("aircraft")
-    cert = CertificateData.from_dict({"P": [["1", "0"], ["0", "1"]], "K": ["-1", "-1"], "kappa": "0.1",
-                                      "level": "1", "status": "verified", "model": "aircraft"})
     assert "z1" in air.network_inputs
     with pytest.raises(NotApplicableError, match="phi_u depends on z1"):
-        ERG(air, cert)
+        ERG(air, clf_cert)  # a property of the model, decided before the certificate is looked at
 
 
 def test_unverified_certificate(quad1d):
-    cert = CertificateData.from_dict({"P": [["1", "0", "0"], ["0", "1", "0"], ["0", "0", "1"]], "K": ["-1", "-1", "-1"],
-                                      "kappa": "0.1", "level": "1", "status": "inconclusive"})
-    with pytest.raises(NotApplicableError, match="verified certificate"):
-        ERG(quad1d, cert)
+    from .conftest import PROOFS
+
+    d = json.loads((PROOFS / "quad1d_paper.json").read_text())
+    d["status"] = "inconclusive"
+    with pytest.raises(NotApplicableError, match="verified certificate; the kernel finds certificate 'inconclusive'"):
+        ERG(quad1d, CertificateData.from_dict(d))
 
 
 @pytest.mark.parametrize("kw, match", [({"dt": 0.0}, "dt"), ({"lam": -1.0}, "lam"), ({"eta": math.nan}, "eta")])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.integrate import quad_vec
@@ -37,9 +39,11 @@ def test_terminal_set_is_the_certificates(quad1d, fmpc_cert):
 
 
 def test_unverified_fmpc_certificate_is_not_applicable(quad1d, fmpc_cert):
-    d = {"P": [[str(v) for v in r] for r in fmpc_cert.P_exact], "K": [str(k) for k in fmpc_cert.K_exact],
-         "kappa": str(fmpc_cert.kappa_exact), "level": str(fmpc_cert.level_exact), "status": "inconclusive"}
-    with pytest.raises(NotApplicableError, match="FMPC .*status 'inconclusive'"):
+    from .conftest import PROOFS
+
+    d = json.loads((PROOFS / "quad1d_fmpc.json").read_text())
+    d["status"] = "inconclusive"  # the kernel then checks the structure only and proves nothing
+    with pytest.raises(NotApplicableError, match="FMPC .*the kernel finds certificate 'inconclusive'"):
         FMPC(quad1d, CertificateData.from_dict(d), horizon=25)
 
 

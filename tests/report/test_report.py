@@ -141,25 +141,62 @@ def test_aircraft_report_is_two_dimensional(aircraft_certificate: Path, tmp_path
     assert "aircraft" in text and "lmi_k0.1" in text
 
 
-def test_invalid_certificate_is_reported_not_hidden(paper_cert_copy: Path, tmp_path: Path,
-                                                     capsys: pytest.CaptureFixture[str]) -> None:
+def _break_multiplier(c: dict) -> None:  # type: ignore[type-arg]
+    c["proof"]["inclusion_tree"][3]["y"][2] = 1.0
+
+
+@pytest.mark.parametrize("mutate, link", [
+    (lambda c: c.update(epsilon="0.0003"), "epsilon"),  # below the witness: the epsilon link fails
+    (lambda c: c.update(level="5"), "faces"),           # the level raised, the status still "verified"
+    (_break_multiplier, "inclusion"),                    # one multiplier of the inclusion proof
+])
+@pytest.mark.parametrize("json_flag", [[], ["--json"]])
+def test_a_certificate_the_kernel_rejects_is_refused(paper_cert_copy: Path, tmp_path: Path, mutate, link: str,  # type: ignore[no-untyped-def]
+                                                     json_flag: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     cert = load(paper_cert_copy)
-    cert["epsilon"] = "0.0003"  # below the witness: the epsilon link must fail
+    mutate(cert)
+    assert cert["status"] == "verified"
+    paper_cert_copy.write_text(json.dumps(cert))
+    out = tmp_path / "r"
+    rc = main(["report", str(paper_cert_copy), "--out", str(out), *json_flag])
+    cap = capsys.readouterr()
+    assert rc == 1 and cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and str(paper_cert_copy) in lines[0] and f"rejected by the kernel: {link}" in lines[0]
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".r.")]
+
+
+def test_an_inconclusive_certificate_is_reported_as_such(paper_cert_copy: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    cert = load(paper_cert_copy)
+    cert["status"] = "inconclusive"
     paper_cert_copy.write_text(json.dumps(cert))
     rc = main(["report", str(paper_cert_copy), "--out", str(tmp_path / "r"), "--json"])
-    assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["verdict"] == "invalid" and out["kernel"]["link"] == "epsilon"
+    assert rc == 0 and out["verdict"] == "inconclusive" and out["kernel"]["checked"] is False
     text = (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
-    assert "Kernel verdict: INVALID" in text and "epsilon" in text
+    assert "Kernel verdict: INCONCLUSIVE" in text and "not proven" in text and "not checked" in text
+    assert f"certified level c = <b>{cert['level']}" not in text and "certified ε ≤" not in text
+
+
+def test_a_report_always_runs_the_kernel(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from verify.report import write_report
+
+    with pytest.raises(SystemExit) as exc:  # the former --no-check is gone
+        main(["report", str(PAPER_CERT), "--out", str(tmp_path / "r"), "--no-check"])
+    assert exc.value.code == 2
+    subject = subject_from_certificate(load(PAPER_CERT))
+    with pytest.raises(ValueError, match="only with the kernel's verdict"):
+        write_report(subject, tmp_path / "r")  # a certificate subject without its text or verdict
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize("mutate, message", [
     (lambda p: p.write_text("{not json"), "not valid JSON"),
-    (lambda p: p.write_text(json.dumps({k: v for k, v in load(PAPER_CERT).items() if k != "P"})), "missing key 'P'"),
+    (lambda p: p.write_text(json.dumps({k: v for k, v in load(PAPER_CERT).items() if k != "P"})), "P: missing"),
     (lambda p: p.write_text(json.dumps({**load(PAPER_CERT), "workspace": {"lower": [0], "upper": [1]}})),
      "workspace.lower: expected a list of 3 numbers"),
-    (lambda p: p.unlink(), "no such certificate file"),
+    (lambda p: p.unlink(), "cannot read the certificate"),
 ])
 def test_bad_certificate_exits_2_and_writes_nothing(paper_cert_copy: Path, tmp_path: Path, mutate, message: str,  # type: ignore[no-untyped-def]
                                                     capsys: pytest.CaptureFixture[str]) -> None:
@@ -181,11 +218,11 @@ def test_controller_section_only_with_simulations(tmp_path: Path) -> None:
         {"controller": "clf", "case": 2, "applicable": False, "reason": "outside X_K"},
     ]
     (tmp_path / "simulations.json").write_text(json.dumps(runs))
-    res = report_certificate(PAPER_CERT, tmp_path / "r", check=False)
+    res = report_certificate(PAPER_CERT, tmp_path / "r")
     assert "fig_controllers.png" in res.figures
     text = (tmp_path / "r" / "index.html").read_text(encoding="utf-8")
     assert 'id="controllers"' in text and "outside X_K" in text
-    assert "Kernel verdict: not available (not run (--no-check))" in text
+    assert "Kernel verdict: VALID" in text
     assert_offline(res.index)
 
 
@@ -194,7 +231,7 @@ def test_rerun_replaces_stale_figures(tmp_path: Path) -> None:
     out.mkdir()
     (out / "fig_old.png").write_bytes(PNG_MAGIC)
     (out / "keep.txt").write_text("kept")
-    res = report_certificate(PAPER_CERT, out, check=False)
+    res = report_certificate(PAPER_CERT, out)
     assert not (out / "fig_old.png").exists() and (out / "keep.txt").read_text() == "kept"
     assert sorted(p.name for p in out.glob("fig_*.png")) == sorted(res.figures)
 

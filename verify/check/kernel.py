@@ -77,6 +77,7 @@ from .expr import DomainFailure, constant, evaluate, parse_expr, value
 from .network import Net
 from .numbers import (
     MAX_BISECTIONS,
+    MAX_STATES,
     CheckFailure,
     ball,
     exact,
@@ -251,8 +252,8 @@ class Certificate(ErrorBound):
         self.fmt = fmt
         self.n = len(data["A"]) if isinstance(data["A"], list) else 0
         n = self.n
-        if n < 1:
-            raise CheckFailure("structure", "A: expected an n x n matrix")
+        if not 1 <= n <= MAX_STATES:
+            raise CheckFailure("structure", f"A: expected an n x n matrix, 1 <= n <= {MAX_STATES}")
         self._load_gain(data, n)
         self._load_error_bound(data, n=n, fmt=fmt)
         self.level = num(data["level"], "level")
@@ -537,8 +538,8 @@ class DirectCertificate(Certificate):
         self.d, self.fmt = data, fmt
         self.n = len(data["A"]) if isinstance(data["A"], list) else 0
         n = self.n
-        if n < 1:
-            raise CheckFailure("structure", "A: expected an n x n matrix")
+        if not 1 <= n <= MAX_STATES:
+            raise CheckFailure("structure", f"A: expected an n x n matrix, 1 <= n <= {MAX_STATES}")
         if data["network"] is not None or data["workspace"] is not None or data["epsilon_lower"] is not None:
             raise CheckFailure("structure", "a direct certificate has null network, workspace and epsilon_lower")
         self._load_gain(data, n)

@@ -8,7 +8,8 @@ from typing import Any
 
 from flint import arb, fmpq
 
-from .numbers import CheckFailure, ball, exact, mat, vec
+from .numbers import MAX_LAYERS, MAX_NEURONS, CheckFailure, ball, exact, mat, vec
+
 
 class Net:
     """The certificate's network with exact rational weights."""
@@ -22,7 +23,13 @@ class Net:
         self.W: list[list[list[Q]]] = []
         self.b: list[list[Q]] = []
         fan = len(self.inputs)
-        for k, layer in enumerate(d["layers"]):
+        layers = d["layers"]
+        if not 1 <= len(layers) <= MAX_LAYERS:
+            raise CheckFailure("structure", f"network.layers: expected 1 to {MAX_LAYERS} layers")
+        widths = [len(w) if isinstance(layer, dict) and isinstance(w := layer.get("weight"), list) else 0 for layer in layers]
+        if sum(widths[:-1]) > MAX_NEURONS or fan > MAX_NEURONS:
+            raise CheckFailure("structure", f"network: more than {MAX_NEURONS} hidden neurons or inputs")
+        for k, layer in enumerate(layers):
             if not isinstance(layer, dict) or set(layer) != {"weight", "bias"}:
                 raise CheckFailure("structure", f"network.layers[{k}]: expected an object with 'weight' and 'bias' only")
             w = layer.get("weight")

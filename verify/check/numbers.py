@@ -32,6 +32,9 @@ MAX_EXPR_DEPTH = 80       #: nesting depth of one expression tree (definitions i
 MAX_EXPR_NODES = 20_000   #: nodes of one expression with every definition inlined
 MAX_POWER = 64            #: largest integer exponent ``x**k``
 MAX_BISECTIONS = 200      #: depth of a box tree (boxes below 2^-200 of the root carry no information)
+MAX_STATES = 24           #: flat coordinates n (exact elimination on n x n matrices is cubic in n)
+MAX_NEURONS = 4096        #: hidden neurons of the network, all layers together
+MAX_LAYERS = 32           #: layers of the network
 
 _NUMBER = re.compile(r"[+-]?(?:(\d*)\.?(\d*))(?:[eE]([+-]?\d+))?\Z")
 _RATIO = re.compile(r"[+-]?(\d+)/(\d+)\Z")

@@ -1,11 +1,15 @@
 r"""What every controller shares: certificate data, the compiled model maps, the controller protocol.
 
-Certificates are *read*, never recomputed: :func:`read_certificate` takes ``P``, ``K``, ``kappa`` and
-``level`` as the exact decimals (or ``"p/q"`` ratios) they spell, with :class:`fractions.Fraction`,
-and derives the doubles used online (the level rounded *down* to a double, so that a set tested
-against the float level is inside the certified one). A controller that needs a certified set
-refuses a certificate whose ``status`` is not ``"verified"``: it is then *not applicable*
-(:class:`NotApplicableError`, exit 3 on the command line).
+Certificates are *checked*, then read, never recomputed: :class:`CertificateData` exists only
+for a certificate the trusted kernel has checked (:meth:`CertificateData.load` for a file,
+:meth:`CertificateData.from_dict` for one in memory; a rejected one raises
+:class:`~verify.errors.CertificateRejected`, exit 1). It takes ``P``, ``K``, ``kappa`` and ``level`` as
+the exact decimals (or ``"p/q"`` ratios) they spell, with :class:`fractions.Fraction`, and derives the
+doubles used online (the level rounded *down* to a double, so that a set tested against the float
+level is inside the certified one). Its ``status`` is the kernel's verdict, never the file's
+``status`` string: a controller that needs a certified set refuses a certificate the kernel finds
+inconclusive or refuted: it is then *not applicable* (:class:`NotApplicableError`, exit 3 on the
+command line).
 
 :class:`FastModel` holds the model maps compiled to scalar Python (:mod:`._compile`): the
 controllers' hot paths use them, never the numpy tree evaluator.
@@ -30,7 +34,9 @@ from ._compile import CodeWriter, compile_function
 
 __all__ = [
     "PROOFS_DIR",
+    "SYSTEM_FIELDS",
     "CertificateData",
+    "certificate_gain_name",
     "Controller",
     "FastModel",
     "NotApplicableError",
@@ -56,6 +62,23 @@ class NotApplicableError(VerifyError, ValueError):
 # ------------------------------------------------------------------------------------------------
 # certificates
 # ------------------------------------------------------------------------------------------------
+class _KernelSeal:
+    """Issued by :meth:`CertificateData._checked` (after the kernel ran) over the fields it read:
+    ``__post_init__`` accepts only a seal of its own fields, so neither a direct call nor
+    :func:`dataclasses.replace` with another level, P, K or status makes a :class:`CertificateData`."""
+
+    __slots__ = ("fields",)
+
+    def __init__(self, fields: tuple[Any, ...]) -> None:
+        self.fields = fields
+
+
+#: Fields of a certificate's ``system`` that define the plant and the input bound: a controller uses
+#: a certificate only for the system it was checked for (the workspace and configuration may differ).
+SYSTEM_FIELDS = ("states", "flat", "input", "u_bar", "u_scale", "u_e", "network_inputs", "parameters",
+                 "definitions", "dynamics", "maps")
+
+
 def _exact(x: Any, name: str) -> Fraction:
     if isinstance(x, bool) or x is None:
         raise InputError(f"{name}: expected a number, found {x!r}")
@@ -73,6 +96,19 @@ def _exact(x: Any, name: str) -> Fraction:
     raise InputError(f"{name}: expected a number, found {type(x).__name__}")
 
 
+def _level(x: Any, name: str) -> Fraction:
+    """The certified level as an exact number that is *at most* the one the kernel checked.
+
+    A decimal string is exact. A JSON number reaches us as the double :mod:`json` rounded it to,
+    which may lie up to half an ulp above the decimal the file spells (and the kernel checked): it is
+    taken one ulp lower. Any smaller positive level is certified too (E(P, c') is inside E(P, c)
+    and V decreases along the closed loop), so this is never a claim the kernel did not check."""
+    q = _exact(x, name)
+    if isinstance(x, float) and q > 0:
+        q = Fraction(math.nextafter(x, -math.inf))
+    return q
+
+
 def _float_down(q: Fraction) -> float:
     """The largest double <= q."""
     f = float(q)
@@ -87,9 +123,38 @@ def _ro(a: Any) -> np.ndarray:
     return out
 
 
+def certificate_gain_name(d: Mapping[str, Any]) -> str | None:
+    """The gain's name recorded in a certificate: ``summary.gain`` (format 2, where informational
+    fields live in ``summary``; an object with ``name`` or a string), else the top-level ``gain``
+    object of format 1. Informational only: never used to decide anything."""
+    summary = d.get("summary")
+    for gain in ((summary.get("gain") if isinstance(summary, Mapping) else None), d.get("gain")):
+        if isinstance(gain, Mapping) and isinstance(gain.get("name"), str):
+            return gain["name"]
+        if isinstance(gain, str):
+            return gain
+    return None
+
+
 @dataclass(frozen=True, eq=False)
 class CertificateData:
-    """The parts of a certificate (contracts section 3) that the controllers use.
+    """The parts of a certificate (contracts section 3) that the controllers use, **after the trusted
+    kernel has checked it**.
+
+    There are exactly two ways to get one, and both run :func:`verify.check.check_certificate`
+    first (a certificate the kernel rejects raises :class:`~verify.errors.CertificateRejected`, one
+    that cannot be read as a certificate :class:`~verify.errors.InputError`):
+
+    - :meth:`load` (or :func:`read_certificate`) for a file, through :func:`verify.certificate.load_checked`
+      (the kernel runs on exactly the bytes the numbers are then taken from; memoised per content);
+    - :meth:`from_dict` for a certificate held in memory (the kernel runs on its JSON text).
+
+    Calling the class directly, or :func:`dataclasses.replace` with other numbers, status or system,
+    raises :class:`TypeError` (the fields are sealed when the kernel's verdict is taken): no code path
+    can build a controller on an unchecked certificate by accident. A controller also calls
+    :meth:`require_model`: the certificate must have been checked for the model's own plant. ``status`` is the **kernel's** verdict (``"verified"`` only
+    when every link was checked), never the file's ``status`` string; a controller that needs a
+    certified set calls :meth:`require_verified` (inconclusive or refuted: *not applicable*, exit 3).
 
     Attributes
     ----------
@@ -98,11 +163,16 @@ class CertificateData:
     model
         The certificate's ``model`` (a name or None).
     status
-        ``"verified"``, ``"refuted"`` or ``"inconclusive"``.
+        The kernel's verdict: ``"verified"``, ``"refuted"`` or ``"inconclusive"``.
+    verdict
+        The kernel's summary (``status``, ``checked``, leaf counts).
     gain_name
-        ``gain.name`` if recorded (e.g. ``"paper_clf"``, ``"fmpc"``).
+        The gain's name if recorded (``summary.gain`` or, format 1, ``gain``; e.g. ``"paper_clf"``).
+    system
+        The certificate's ``system`` object (the definition of the plant it was checked for), or None.
     P_exact, K_exact, kappa_exact, level_exact
-        The exact numbers of the certificate.
+        The exact numbers of the certificate (``level_exact`` at most the checked level, see
+        :func:`_level`).
     P, K, kappa
         Their nearest doubles (read-only arrays).
     level
@@ -112,17 +182,23 @@ class CertificateData:
     path: Path | None
     model: str | None
     status: str
+    verdict: Mapping[str, Any] = field(repr=False)
     gain_name: str | None
+    system: Mapping[str, Any] | None = field(repr=False)
     P_exact: tuple[tuple[Fraction, ...], ...]
     K_exact: tuple[Fraction, ...]
     kappa_exact: Fraction
     level_exact: Fraction
+    _seal: object = field(repr=False, default=None)
     P: np.ndarray = field(init=False, repr=False)
     K: np.ndarray = field(init=False, repr=False)
     kappa: float = field(init=False)
     level: float = field(init=False)
 
     def __post_init__(self) -> None:
+        if not (isinstance(self._seal, _KernelSeal) and self._seal.fields == self._sealed_fields()):
+            raise TypeError("CertificateData is made only by CertificateData.load(path) or "
+                            "CertificateData.from_dict(d), which run the trusted kernel first")
         n = len(self.K_exact)
         if len(self.P_exact) != n or any(len(r) != n for r in self.P_exact):
             raise DimensionError(f"{self.where}: P: expected shape {n}x{n} (K has {n} entries)")
@@ -131,6 +207,10 @@ class CertificateData:
         set_(self, "K", _ro([float(v) for v in self.K_exact]))
         set_(self, "kappa", float(self.kappa_exact))
         set_(self, "level", _float_down(self.level_exact))
+
+    def _sealed_fields(self) -> tuple[Any, ...]:
+        return (self.model, self.status, dict(self.verdict), self.P_exact, self.K_exact, self.kappa_exact,
+                self.level_exact, json.dumps(self.system, sort_keys=True))
 
     @property
     def where(self) -> str:
@@ -142,32 +222,82 @@ class CertificateData:
 
     @property
     def verified(self) -> bool:
-        return self.status == "verified"
+        """The kernel checked every link of a ``"verified"`` claim."""
+        return self.status == "verified" and bool(self.verdict.get("checked"))
 
     def require_verified(self, what: str) -> None:
-        """Raise :class:`NotApplicableError` unless the certificate is verified."""
+        """Raise :class:`NotApplicableError` unless the kernel verified the certificate."""
         if not self.verified:
             raise NotApplicableError(
-                f"{what} needs a verified certificate; {self.where} has status {self.status!r}, so its "
+                f"{what} needs a verified certificate; the kernel finds {self.where} {self.status!r}, so its "
                 f"level {self.level_exact} is not a proven invariant level"
             )
+
+    def require_model(self, model: FlatModel) -> None:
+        """Raise :class:`InputError` unless the certificate was checked for ``model``'s system: the
+        same dimension, the same model name (when recorded) and the same plant and input bound
+        (:data:`SYSTEM_FIELDS` of ``system`` equal to the model's definition). A certificate without a
+        ``system`` (an abstract problem) proves nothing about ``model``'s phi_u and is refused."""
+        if self.n != model.n:
+            raise InputError(f"{self.where}: K has {self.n} entries, the model has n = {model.n}")
+        if self.model is not None and self.model != model.name:
+            raise InputError(f"{self.where}: certificate for model {self.model!r}, not {model.name!r}")
+        if not isinstance(self.system, Mapping):
+            raise InputError(f"{self.where}: system: the certificate has no system definition, so it proves "
+                             f"nothing about model {model.name!r}")
+        mine = model.to_dict()
+        for key in SYSTEM_FIELDS:
+            if self.system.get(key) != mine.get(key):
+                raise InputError(f"{self.where}: system.{key}: the certificate was checked for another system "
+                                 f"than model {model.name!r} ({model.source})")
 
     def summary(self) -> dict[str, Any]:
         return {
             "path": str(self.path) if self.path else None,
             "model": self.model,
             "status": self.status,
+            "kernel": dict(self.verdict),
             "gain": self.gain_name,
             "level": str(self.level_exact),
             "kappa": str(self.kappa_exact),
         }
 
+    # -- the two constructors (both run the kernel) ---------------------------------------------
+    @classmethod
+    def load(cls, path: str | Path) -> CertificateData:
+        """Read a certificate file, run the trusted kernel on its bytes, and keep what it checked.
+
+        Raises :class:`~verify.errors.InputError` (unreadable or malformed file: exit 2) or
+        :class:`~verify.errors.CertificateRejected` (a link fails: exit 1; names the file and link)."""
+        from ..certificate import load_checked
+
+        p = Path(path)
+        data, verdict = load_checked(p)
+        return cls._checked(data, verdict, path=p)
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, path: Path | None = None) -> CertificateData:
+        """A certificate held in memory (plain JSON: numbers, decimal strings, ``"p/q"``): the kernel
+        is run on its JSON text, and the numbers are taken from that same text.
+
+        Raises :class:`~verify.errors.InputError` (not a certificate: exit 2) or
+        :class:`~verify.errors.CertificateRejected` (a link fails: exit 1). Memoised per content."""
         where = str(path) if path else "certificate"
         if not isinstance(d, Mapping):
             raise InputError(f"{where}: expected a JSON object")
-        for key in ("P", "K", "kappa", "level", "status"):
+        try:
+            text = json.dumps(d, sort_keys=True, allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: not plain JSON ({exc})") from None
+        data, verdict = _check_text(text, where)
+        return cls._checked(data, verdict, path=path)
+
+    @classmethod
+    def _checked(cls, d: Mapping[str, Any], verdict: Mapping[str, Any], *, path: Path | None) -> CertificateData:
+        where = str(path) if path else "certificate"
+        if not isinstance(d, Mapping):
+            raise InputError(f"{where}: expected a JSON object")
+        for key in ("P", "K", "kappa", "level"):
             if key not in d:
                 raise InputError(f"{where}: missing key {key!r}")
         P, K = d["P"], d["K"]
@@ -175,35 +305,58 @@ class CertificateData:
             raise DimensionError(f"{where}: K: expected a non-empty list of numbers")
         if not isinstance(P, list) or not all(isinstance(r, list) for r in P):
             raise DimensionError(f"{where}: P: expected a list of rows")
-        status = d["status"]
-        if status not in ("verified", "refuted", "inconclusive"):
-            raise InputError(f"{where}: status: expected verified/refuted/inconclusive, found {status!r}")
-        gain = d.get("gain")
-        gain_name = gain.get("name") if isinstance(gain, Mapping) else None
-        return cls(
-            path=path,
+        status = verdict.get("status")
+        if status not in ("verified", "refuted", "inconclusive"):  # pragma: no cover - the kernel's contract
+            raise InputError(f"{where}: kernel verdict: expected verified/refuted/inconclusive, found {status!r}")
+        system = d.get("system")
+        if isinstance(system, Mapping):  # a private copy: the caller's (or the memo's) dict may change
+            system = json.loads(json.dumps(system))
+        fields: dict[str, Any] = dict(
             model=d.get("model"),
             status=status,
-            gain_name=gain_name,
+            verdict=dict(verdict),
+            system=system if isinstance(system, Mapping) else None,
             P_exact=tuple(tuple(_exact(v, f"{where}: P[{i}][{j}]") for j, v in enumerate(r)) for i, r in enumerate(P)),
             K_exact=tuple(_exact(v, f"{where}: K[{i}]") for i, v in enumerate(K)),
             kappa_exact=_exact(d["kappa"], f"{where}: kappa"),
-            level_exact=_exact(d["level"], f"{where}: level"),
+            level_exact=_level(d["level"], f"{where}: level"),
         )
+        seal = _KernelSeal((fields["model"], status, dict(verdict), fields["P_exact"], fields["K_exact"],
+                            fields["kappa_exact"], fields["level_exact"], json.dumps(fields["system"], sort_keys=True)))
+        return cls(path=path, gain_name=certificate_gain_name(d), _seal=seal, **fields)
+
+
+_CHECKED_TEXT: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
+#: Entries kept by the memo of :func:`_check_text` (certificates are large; a few are reused).
+_CHECKED_TEXT_MAX = 16
+
+
+def _check_text(text: str, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run the kernel on a certificate's JSON text; ``(plain data of that text, verdict)``.
+    Memoised per sha256 of the text (the kernel is deterministic)."""
+    import hashlib
+
+    from ..check import CheckFailure, check_certificate, load_exact
+    from ..errors import CertificateRejected
+
+    key = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    hit = _CHECKED_TEXT.get(key)
+    if hit is None:
+        try:
+            verdict = check_certificate(load_exact(text, where))
+        except CheckFailure as exc:
+            if exc.link == "structure":
+                raise InputError(f"{where}: {exc}") from None
+            raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+        if len(_CHECKED_TEXT) >= _CHECKED_TEXT_MAX:
+            _CHECKED_TEXT.clear()
+        hit = _CHECKED_TEXT[key] = (json.loads(text), dict(verdict))
+    return json.loads(json.dumps(hit[0])), dict(hit[1])
 
 
 def read_certificate(path: str | Path) -> CertificateData:
-    """Read a certificate file with :mod:`json` and exact :class:`~fractions.Fraction` numbers."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the certificate ({exc.strerror})") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return CertificateData.from_dict(d, path=p)
+    """:meth:`CertificateData.load`: read a certificate file and run the trusted kernel on it."""
+    return CertificateData.load(path)
 
 
 def default_certificate_path(model_name: str, controller: str) -> Path:

@@ -72,8 +72,7 @@ class CLFController:
     def __init__(self, model: FlatModel, certificate: CertificateData, *, K_desired: Sequence[float] | np.ndarray,
                  kappa: float | None = None) -> None:
         n = model.n
-        if certificate.n != n:
-            raise InputError(f"{certificate.where}: K has {certificate.n} entries, the model has n = {n}")
+        certificate.require_model(model)
         Kd = np.asarray(K_desired, dtype=float).reshape(-1)
         if Kd.shape != (n,) or not np.all(np.isfinite(Kd)):
             raise InputError(f"CLF: K_desired: expected {n} finite numbers, found {list(K_desired)}")

@@ -3,8 +3,14 @@
 ``verify simulate MODEL --controller clf|erg|fmpc|qmpc --case 1|2 [--json] [--dt S] [--t-final S]
 [--certificate F] [--horizon N] [--step H] [--x0 X ...] [--trace]``
 
-Exit codes (contracts section 5): 0 ran; 2 bad input; 3 the controller is not applicable from this
-state or with this certificate (``"applicable": false`` and the reason).
+Exit codes (contracts section 5): 0 ran within the input bound; 1 the certificate is rejected by the
+trusted kernel (one line on stderr naming the file and the failed link; nothing on stdout), or the
+simulated inputs violate ``|u| <= u_bar`` (the output says so: ``"constraint_ok": false``); 2 bad input;
+3 the controller is not applicable from this state or with this certificate (``"applicable": false``
+and the reason; e.g. a certificate the kernel finds inconclusive or refuted).
+
+The certificate's status is the kernel's verdict: every certificate is checked by
+:meth:`verify.control.base.CertificateData.load` before a controller is built on it.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from typing import Any
 
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE = 0, 2, 3
+EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE = 0, 1, 2, 3
 
 
 def _positive(text: str) -> float:
@@ -56,7 +62,8 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
     s.add_argument("--dt", type=_positive, default=DEFAULT_DT, help=f"sample (zero-order-hold) period in s (default {DEFAULT_DT})")
     s.add_argument("--t-final", type=_positive, default=None,
                    help="final time in s (default: " + ", ".join(f"case {k}: {v:g}" for k, v in DEFAULT_T_FINAL.items()) + ")")
-    s.add_argument("--certificate", metavar="F", help="certificate file (default: proofs/MODEL.json; FMPC: proofs/MODEL_fmpc.json)")
+    s.add_argument("--certificate", metavar="F", help="certificate file, checked by the trusted kernel before use (default: proofs/MODEL.json; "
+                        "FMPC: proofs/MODEL_fmpc.json; qMPC uses none)")
     s.add_argument("--horizon", type=_positive_int, metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
     s.add_argument("--step", type=_positive, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
     s.add_argument("--trace", action="store_true", help="with --json: include per-step controller diagnostics")
@@ -121,9 +128,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     d = res.to_dict(include_trace=bool(args.trace))
     d["case"] = args.case if x0 is None else None
     d["model"] = model.name
+    code = EXIT_OK if res.constraint_ok else EXIT_INVALID
+    if not res.constraint_ok:
+        sys.stderr.write(f"verify simulate: input bound violated: |u| > {res.u_bar:g} at {d['violations']} of "
+                         f"{d['steps']} steps (max |u| {d['max_abs_u']:.6g})\n")
     if args.json:
         _emit(_finite(d))
-        return EXIT_OK
+        return code
     c = d["compute_ms"]
     st = d["settings"]
     horizon = f", horizon N = {st['horizon_steps']} x {st['prediction_step_s']:g} s" if "horizon_steps" in st else ""
@@ -133,14 +144,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(f"  constraint |u| <= {res.u_bar:g}: {'ok' if res.constraint_ok else 'VIOLATED'} (max |u| {d['max_abs_u']:.6g})")
     print(f"  converged (||x(T)||inf <= 0.05 ||x(0)||inf): {'yes' if res.converged else 'no'} "
           f"(||x(T)||inf = {d['final_inf_norm']:.3g})")
-    return EXIT_OK
+    return code
 
 
 def main(argv: Any = None) -> int:
     """Stand-alone entry (``python -m verify.control.cli MODEL ...``), with the exit-code mapping of
     :func:`verify.cli.main`; used by the tests until ``simulate`` is wired into :mod:`verify.cli`."""
     from ..cli import _Parser
-    from ..errors import SolverError, VerifyError
+    from ..errors import CertificateRejected, SolverError, VerifyError
 
     p = _Parser(prog="verify")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
@@ -151,6 +162,9 @@ def main(argv: Any = None) -> int:
     except SolverError as exc:
         sys.stderr.write(f"verify simulate: inconclusive: {str(exc).splitlines()[0]}\n")
         return EXIT_NOT_APPLICABLE
+    except CertificateRejected as exc:
+        sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0]}\n")
+        return EXIT_INVALID
     except VerifyError as exc:
         sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}\n")
         return EXIT_BAD_INPUT

@@ -100,14 +100,13 @@ class ERG:
                 raise InputError(f"ERG: {nm}: expected a positive number, found {val!r}")
         if not math.isfinite(r_d):
             raise InputError(f"ERG: r_d: expected a finite number, found {r_d!r}")
-        if certificate.n != model.n:
-            raise InputError(f"{certificate.where}: K has {certificate.n} entries, the model has n = {model.n}")
-        certificate.require_verified("the ERG")
         z1 = model.flat_names[0]
-        if z1 in model.network_inputs:
+        if z1 in model.network_inputs:  # a property of the model: decided before any certificate
             raise NotApplicableError(
                 f"ERG: phi_u depends on {z1}, so the ellipsoid shifted to z_e(r) = r e1 is not certified"
             )
+        certificate.require_model(model)
+        certificate.require_verified("the ERG")
         self.model, self.cert = model, certificate
         self.fast = FastModel(model)
         self.dt, self.lam, self.eta, self.r_d = float(dt), float(lam), float(eta), float(r_d)

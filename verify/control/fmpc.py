@@ -102,8 +102,7 @@ class FMPC:
         import casadi as ca
 
         n = model.n
-        if certificate.n != n:
-            raise InputError(f"{certificate.where}: K has {certificate.n} entries, the model has n = {n}")
+        certificate.require_model(model)
         if not (isinstance(horizon, int) and horizon >= 1):
             raise InputError(f"FMPC: horizon: expected a positive integer, found {horizon!r}")
         for nm, val in (("step", step), ("dt", dt), ("R", R)):

@@ -102,6 +102,7 @@ class SimulationResult:
             "max_abs_u": float(np.abs(self.u).max()) if self.u.size else 0.0,
             "compute_ms": self.compute_ms,
             "constraint_ok": self.constraint_ok,
+            "violations": int(np.count_nonzero(~(np.abs(self.u) <= self.u_bar))),
             "converged": self.converged,
             "final_inf_norm": float(np.abs(self.x[-1]).max()),
             "settings": self.settings,
@@ -221,16 +222,22 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
                      step: float = DEFAULT_MPC_STEP) -> tuple[Controller, dict[str, Any]]:
     """The named controller for ``model`` (a :class:`~verify.model.FlatModel`), ready to start at x0.
 
-    ``certificate``: a path, a :class:`~verify.control.base.CertificateData`, or None for the shipped
-    default (:func:`~verify.control.base.default_certificate_path`). MPC horizons: ``horizon`` if
-    given, else :func:`verify.control.horizon.search_for` from x0. Returns the controller and a
-    record of how it was set up (certificate, horizon search).
+    ``certificate``: a path, a :class:`~verify.control.base.CertificateData` (which exists only for
+    a kernel-checked certificate), or None for the shipped default
+    (:func:`~verify.control.base.default_certificate_path`). A path is read with
+    :meth:`CertificateData.load`: the trusted kernel runs on it before anything else. MPC horizons:
+    ``horizon`` if given, else :func:`verify.control.horizon.search_for` from x0. Returns the
+    controller and a record of how it was set up (certificate and kernel verdict, horizon search).
 
     Raises
     ------
+    CertificateRejected
+        The kernel rejects the certificate (exit 1 on the command line).
+    InputError
+        The certificate cannot be read, or was checked for another system than ``model``.
     NotApplicableError
-        Missing or unverified certificate, no feasible horizon, or (at ``reset``) a start outside the
-        certified set.
+        Missing certificate, one the kernel finds inconclusive or refuted, no feasible horizon, or
+        (at ``reset``) a start outside the certified set.
     """
     from pathlib import Path
 
@@ -238,7 +245,6 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         CertificateData,
         NotApplicableError,
         default_certificate_path,
-        read_certificate,
     )
     from .horizon import search_for
 
@@ -246,6 +252,9 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         raise InputError(f"--controller: expected one of {', '.join(CONTROLLERS)}, found {controller!r}")
     setup: dict[str, Any] = {}
     cert: CertificateData | None = None
+    if controller == "qmpc" and certificate is not None:
+        raise InputError("--certificate: the qmpc controller uses no certificate (its terminal set is computed "
+                         "from the model's linearisation)")
     if controller in ("clf", "erg", "fmpc"):
         if isinstance(certificate, CertificateData):
             cert = certificate
@@ -256,11 +265,8 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
                 raise NotApplicableError(
                     f"{controller}: no certificate {path}; create it with `verify certify {model.name}{gain} --out {path}`"
                 )
-            cert = read_certificate(path)
-        if cert.model is not None and cert.model != model.name:
-            raise InputError(f"{cert.where}: certificate for model {cert.model!r}, not {model.name!r}")
-        if cert.n != model.n:
-            raise InputError(f"{cert.where}: K has {cert.n} entries, the model has n = {model.n}")
+            cert = CertificateData.load(path)  # the kernel first: raises CertificateRejected
+        cert.require_model(model)
         setup["certificate"] = cert.summary()
     if controller == "clf":
         from ..gains import load_gain

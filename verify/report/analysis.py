@@ -99,23 +99,32 @@ def _step(an: Analysis, name: str, fn: Callable[[], Any]) -> Any:
         an.timings[name] = time.perf_counter() - t
 
 
-def kernel_verdict(text: str) -> dict[str, Any]:
-    """Run the trusted kernel on the exact certificate text: ``{"valid", "status", ...}``."""
+def report_verdict(verdict: Mapping[str, Any], seconds: float = 0.0) -> dict[str, Any]:
+    """The kernel's summary as the report shows it: ``{"valid", "status", "checked", ..., "seconds"}``
+    (``valid``: a verified claim or a verified refutation; an inconclusive certificate claims nothing)."""
+    res = dict(verdict)
+    res["valid"] = res.get("status") in ("verified", "refuted") and bool(res.get("checked"))
+    res.setdefault("seconds", seconds)
+    return res
+
+
+def kernel_verdict(text: str, where: str = "certificate") -> dict[str, Any]:
+    """Run the trusted kernel on the exact certificate text (see :func:`report_verdict`).
+
+    Raises :class:`~verify.errors.CertificateRejected` when a link fails (exit 1) and
+    :class:`~verify.errors.InputError` when the text cannot be read as a certificate (exit 2): no
+    report is ever written for a certificate the kernel rejects."""
     from ..check import CheckFailure, check_certificate, load_exact
+    from ..errors import CertificateRejected, InputError
 
     t0 = time.perf_counter()
     try:
-        res = check_certificate(load_exact(text))
+        res = check_certificate(load_exact(text, where))
     except CheckFailure as exc:
-        return {"valid": False, "status": "invalid", "link": exc.link, "reason": str(exc),
-                "seconds": time.perf_counter() - t0}
-    except ValueError as exc:
-        return {"valid": False, "status": "invalid", "link": "structure", "reason": str(exc).splitlines()[0],
-                "seconds": time.perf_counter() - t0}
-    res = dict(res)
-    res["valid"] = res.get("status") != "inconclusive"
-    res["seconds"] = time.perf_counter() - t0
-    return res
+        if exc.link == "structure":
+            raise InputError(f"{where}: {exc}") from None
+        raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+    return report_verdict(res, time.perf_counter() - t0)
 
 
 def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, points: int = 401) -> Trajectories:
@@ -223,11 +232,14 @@ def load_simulations(path: Path) -> dict[str, Any]:
     return {"runs": runs, "source": str(path)}
 
 
-def analyse(subject: Subject, *, cert_text: str | None = None, check: bool = True,
+def analyse(subject: Subject, *, kernel: Mapping[str, Any] | None = None,
             simulations: Path | None = None, invariance_samples: int = INVARIANCE_SAMPLES,
             ray: RayCastResult | None = None) -> Analysis:
-    """Run every computation the report needs (see the module docstring). ``ray``: a ray cast
-    already computed for this model and gain (an audit's), reused instead of recomputed."""
+    """Run every computation the report needs (see the module docstring). ``kernel``: the kernel's
+    verdict on the certificate (:func:`report_verdict`; the kernel is run by the caller, before any
+    computation: see :func:`verify.report.render.write_report`), None for an audit without a
+    certificate. ``ray``: a ray cast already computed for this model and gain (an audit's), reused
+    instead of recomputed."""
     from ..audit import network_facts
     from ..direct import ray_cast_limit
     from ..invariance import simulate_invariance
@@ -241,12 +253,10 @@ def analyse(subject: Subject, *, cert_text: str | None = None, check: bool = Tru
 
     an = Analysis()
     net, lo, hi = subject.network, subject.lower, subject.upper
-    if check and cert_text is not None:
-        an.kernel = _step(an, "kernel", lambda: kernel_verdict(cert_text))
-    elif cert_text is None:
-        an.skipped["kernel"] = "no certificate (an audit without a gain)"
+    if kernel is not None:
+        an.kernel = dict(kernel)
     else:
-        an.skipped["kernel"] = "not run (--no-check)"
+        an.skipped["kernel"] = "no certificate (an audit without a gain)"
     bound = subject.bound
     gain = subject.gain
     if net is None:

@@ -2,8 +2,9 @@
 
 ``add_report_parser(sub)`` / ``cmd_report(args)`` and ``add_audit_parser(sub)`` / ``cmd_audit(args)``
 follow the conventions of :mod:`verify.cli`: ``--json`` prints one JSON object on stdout, bad input
-raises :class:`verify.errors.VerifyError` (the caller prints one line and exits 2), and the return
-value is the exit code (contracts section 5). :func:`main` runs the two subcommands alone, with the
+raises :class:`verify.errors.VerifyError` (the caller prints one line and exits 2; a certificate the
+trusted kernel rejects raises :class:`verify.errors.CertificateRejected`: exit 1, nothing written), and
+the return value is the exit code (contracts section 5). :func:`main` runs the two subcommands alone, with the
 same error handling as ``verify.cli.main`` (used by the tests until they are wired in).
 """
 
@@ -32,26 +33,33 @@ def _emit(obj: dict[str, Any]) -> None:
 def add_report_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``verify report CERT.json --out DIR`` to an argparse subparsers object."""
     r = sub.add_parser("report", help="write the HTML certificate report (index.html + PNG figures)",
-                       description="Write DIR/index.html with its figures as PNG files beside it, readable offline: "
-                                   "the summary, the kernel's verdict, the paper's figures regenerated from the "
-                                   "certificate, the error-bound proof at a glance and the tightness ratio.")
+                       description="Run the trusted kernel on the certificate, then write DIR/index.html with its "
+                                   "figures as PNG files beside it, readable offline: the summary, the kernel's verdict, "
+                                   "the paper's figures regenerated from the certificate, the error-bound proof at a "
+                                   "glance and the tightness ratio. A certificate the kernel rejects is refused (exit 1, "
+                                   "nothing written); an inconclusive one is reported as such.")
     r.add_argument("certificate", help="certificate JSON file")
     r.add_argument("--out", required=True, metavar="DIR", help="report directory (created; index.html and fig_*.png replaced)")
     r.add_argument("--simulations", metavar="FILE",
                    help="controller simulations (JSON) for the comparison section (default: DIR/../simulations.json "
                         "when it exists; skipped otherwise)")
-    r.add_argument("--no-check", action="store_true", help="do not run the kernel (the verdict is shown as not run)")
     r.add_argument("--json", action="store_true", help="print one JSON object (what was written)")
     r.set_defaults(func=cmd_report)
     return r
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from ..outpaths import check_output_dir
     from .render import report_certificate
 
-    res = report_certificate(args.certificate, args.out, check=not args.no_check, simulations=args.simulations)
-    k = res.kernel
-    verdict = "not run" if k is None else ("valid" if k.get("valid") else k.get("status", "invalid"))
+    check_output_dir(args.out, option="--out")  # before any work: a path that cannot be written fails now
+    if args.simulations is not None:
+        from ..jsonio import read_json
+
+        read_json(args.simulations, what="simulations file")  # strict: fails now, naming the file and field
+    res = report_certificate(args.certificate, args.out, simulations=args.simulations)
+    k = res.kernel or {}
+    verdict = "valid" if k.get("valid") else str(k.get("status", "inconclusive"))
     if args.json:
         d = res.to_dict()
         d["verdict"] = verdict
@@ -100,7 +108,10 @@ def _audit_command(args: argparse.Namespace) -> str:
 
 def cmd_audit(args: argparse.Namespace) -> int:
     from ..audit import audit_network
+    from ..outpaths import check_output_dir
 
+    if args.report:
+        check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
     res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
                         gain=args.gain, time_limit=args.time_limit)
     out = res.to_dict()

@@ -155,6 +155,8 @@ def decode_box_tree(tree: Sequence[Any], lower: Sequence[float] | np.ndarray, up
 class Subject:
     """Everything a report shows, read from a certificate (or assembled by an audit).
 
+    ``status`` is the trusted kernel's verdict (set by :func:`~verify.report.render.write_report`,
+    which runs or receives it before anything else; None until then), never the file's string.
     ``gain``, ``level`` and the certificate-only fields are None for an audit without a gain;
     ``model`` is None for an abstract problem (no ``system``). A ``"method": "direct"`` certificate
     has no network and no workspace (``network`` None, ``lower``/``upper`` empty, epsilon 0): its
@@ -211,8 +213,8 @@ class Subject:
 
     @property
     def config(self) -> str | None:
-        s = self.cert.get("system")
-        if isinstance(s, Mapping) and s.get("config"):
+        s = system_definition(self.cert)
+        if s is not None and s.get("config"):
             return str(s["config"])
         return self.model.config if self.model is not None else None
 
@@ -223,7 +225,9 @@ class Subject:
 
 
 def read_certificate(path: str | Path) -> dict[str, Any]:
-    """Read a certificate file as plain JSON (numbers as floats/ints; strings kept)."""
+    """Read a certificate file as plain JSON (numbers as floats/ints; strings kept), **unchecked**:
+    for inspecting a file only. Anything that uses a certificate reads it with
+    :func:`verify.certificate.load_checked` (the kernel first), as :func:`~verify.report.render.report_certificate` does."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such certificate file")
@@ -234,6 +238,17 @@ def read_certificate(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise InputError(f"{p}: expected a JSON object (a certificate)")
     return data
+
+
+def system_definition(cert: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The model definition of a certificate: ``system`` plus, in format 2, the descriptive keys
+    (description, config, network file, phi_u_expanded) kept in ``summary.system``."""
+    s = cert.get("system")
+    if not isinstance(s, Mapping):
+        return None
+    summary = cert.get("summary")
+    info = summary.get("system") if isinstance(summary, Mapping) else None
+    return {**(info if isinstance(info, Mapping) else {}), **s}
 
 
 def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certificate",
@@ -268,7 +283,10 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
     kappa = exact_number(cert["kappa"], f"{source}.kappa")
     gname = "certificate"
     gkind = "preset"
-    gobj = cert.get("gain")
+    summary = cert.get("summary")
+    gobj = summary.get("gain") if isinstance(summary, Mapping) else None  # format 2: informational fields
+    if not isinstance(gobj, Mapping):                                       # live in summary
+        gobj = cert.get("gain")                                             # format 1
     notes: tuple[str, ...] = ()
     objective = ""
     if isinstance(gobj, Mapping):
@@ -282,8 +300,9 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
                 P_exact=tuple(tuple(r) for r in P_exact),
                 kappa_exact=kappa, objective=objective, notes=notes)
     model = None
-    if cert.get("system") is not None:
-        model = FlatModel.from_dict(cert["system"], source=f"{source}.system", check=False)
+    system = system_definition(cert)
+    if system is not None:
+        model = FlatModel.from_dict(system, source=f"{source}.system", check=False)
         if net is not None and tuple(model.network_inputs) != net.inputs:
             raise InputError(f"{source}.network.inputs: expected {list(model.network_inputs)} (system.network_inputs), "
                              f"found {list(net.inputs)}")
@@ -314,7 +333,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
         epsilon_lower=el if isinstance(el, Mapping) else None,
         level=float(lev_q), level_exact=str(cert["level"]),
         level_upper=lu if isinstance(lu, Mapping) else None,
-        status=str(cert.get("status")) if cert.get("status") is not None else None,
+        status=None,  # the kernel's verdict, filled in by write_report (never the file's string)
         tree=tree, certificate_path=path, method="direct" if direct else "network", direct_tree=dtree,
         direct_root=droot,
     )

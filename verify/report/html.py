@@ -98,6 +98,17 @@ def _verdict_block(an: Analysis, subject: Subject) -> str:
             "re-checked by <code>verify check</code> when this page was written</p>")
 
 
+def informational(cert: Mapping[str, Any], key: str) -> Mapping[str, Any] | None:
+    """An informational object of a certificate: ``summary[key]`` (format 2), else the top-level
+    field of format 1 (``gain``, ``tools``); None when absent. Never trusted by the kernel."""
+    summary = cert.get("summary")
+    for where in (summary if isinstance(summary, Mapping) else {}, cert):
+        obj = where.get(key)
+        if isinstance(obj, Mapping):
+            return obj
+    return None
+
+
 def summary_section(subject: Subject, an: Analysis) -> str:
     rows: list[tuple[str, str]] = []
     m = subject.model
@@ -140,8 +151,7 @@ def _summary_rest(subject: Subject, an: Analysis, rows: list[tuple[str, str]]) -
     net = subject.network
     g = subject.gain
     if g is not None:
-        graw = subject.cert.get("gain")
-        gobj: Mapping[str, Any] = graw if isinstance(graw, Mapping) else {}
+        gobj: Mapping[str, Any] = informational(subject.cert, "gain") or {}
         grow = (f"<code>{esc(g.name)}</code> ({esc(gobj.get('kind', g.kind))}"
                 + (f"; {esc(gobj.get('objective'))}" if gobj.get("objective") else "") + ")"
                 + f"<br>K = {esc(fmt([str(v) for v in subject.cert.get('K', [])]))}, κ = {esc(subject.cert.get('kappa'))}"
@@ -150,7 +160,9 @@ def _summary_rest(subject: Subject, an: Analysis, rows: list[tuple[str, str]]) -
         rows.append(("Gain", grow))
     if subject.epsilon is not None and net is not None:
         el = subject.epsilon_lower
-        erow = f"certified ε ≤ <b>{esc(subject.epsilon_exact)}</b> (network output units)"
+        erow = (f"certified ε ≤ <b>{esc(subject.epsilon_exact)}</b> (network output units)" if subject.status == "verified"
+                else f"ε = <b>{esc(subject.epsilon_exact)}</b> (network output units), <b>not checked</b> (the kernel finds "
+                     f"the certificate {esc(subject.status or 'unchecked')})")
         if el is not None:
             erow += (f"<br>witness: error ≥ {esc(fmt(el.get('value'), 10))} at "
                      f"({esc(', '.join(f'{nm} = {fmt(v, 8)}' for nm, v in zip(net.inputs, el.get('point') or [])))})")
@@ -162,7 +174,11 @@ def _summary_rest(subject: Subject, an: Analysis, rows: list[tuple[str, str]]) -
             erow += f"<br>tightened constraint |N| ≤ u_bar/u_scale − ε = {esc(fmt(subject.bound, 10))}"
         rows.append(("Error bound ε", erow))
     if subject.level is not None:
-        lrow = f"certified level c = <b>{esc(subject.level_exact)}</b>: E(P, c) = {{z : z'Pz ≤ c}} ⊂ Z_K ∩ Z_w"
+        if subject.status == "verified":
+            lrow = f"certified level c = <b>{esc(subject.level_exact)}</b>: E(P, c) = {{z : z'Pz ≤ c}} ⊂ Z_K ∩ Z_w"
+        else:
+            lrow = (f"computed level c = <b>{esc(subject.level_exact)}</b>, <b>not proven</b> (the kernel finds the "
+                    f"certificate {esc(subject.status or 'unchecked')})")
         lu = subject.level_upper
         if lu is not None:
             lrow += (f"<br>upper bound {esc(lu.get('value'))} (the point "
@@ -176,7 +192,7 @@ def _summary_rest(subject: Subject, an: Analysis, rows: list[tuple[str, str]]) -
                      f"<b>{r:.4f}</b>")
         rows.append(("Level", lrow))
     if subject.status is not None:
-        rows.append(("Certificate status", f"<code>{esc(subject.status)}</code>"
+        rows.append(("Status (the kernel's verdict)", f"<code>{esc(subject.status)}</code>"
                      + (f" ({esc(subject.cert.get('reason'))})" if subject.cert.get("reason") else "")))
     return '<section id="summary"><h2>Summary</h2>' + table(rows, raw=True) + "</section>"
 

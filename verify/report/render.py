@@ -1,12 +1,17 @@
 """Writing a report directory: ``index.html`` with its PNG figures beside it.
 
-Everything is computed and drawn in a temporary directory next to the target; only when the page
-is complete are the files moved into place (no half-written report on an error), and stale
-``fig_*.png`` files of an earlier run are removed.
+The trusted kernel runs on the certificate first: a certificate it rejects is refused
+(:class:`~verify.errors.CertificateRejected`, exit 1) before anything is computed or written; one it
+finds inconclusive is reported, and the page says so. Everything is then computed and drawn in a
+temporary directory next to the target; only when the page is complete are the files moved into
+place (no half-written report on an error), and stale ``fig_*.png`` files of an earlier run are
+removed.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import os
 import shutil
@@ -18,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from .analysis import Analysis, analyse
-from .data import Subject, read_certificate, subject_from_certificate
+from .analysis import Analysis, analyse, kernel_verdict, report_verdict
+from .data import Subject, subject_from_certificate
 
 logger = logging.getLogger(__name__)
 
@@ -82,11 +87,17 @@ def reproduce_commands(subject: Subject, out_dir: Path, *, audit_command: str | 
     return cmds
 
 
-def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None = None, check: bool = True,
+def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None = None,
+                 verdict: Mapping[str, Any] | None = None,
                  simulations: str | Path | None = None, audit: Mapping[str, Any] | None = None,
                  audit_command: str | None = None, extra_files: Mapping[str, str] | None = None,
                  analysis: Analysis | None = None, title: str | None = None, ray: Any = None) -> ReportResult:
     """Compute, draw and write the report of ``subject`` into ``out_dir``.
+
+    Raises
+    ------
+    CertificateRejected
+        The kernel rejects ``cert_text``: nothing is computed or written.
 
     Parameters
     ----------
@@ -95,9 +106,12 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
     out_dir
         The report directory (created; ``index.html`` and ``fig_*.png`` are replaced).
     cert_text
-        The certificate's exact text, for the kernel's verdict (None: no certificate).
-    check
-        Run the kernel.
+        The certificate's exact text, from which ``subject`` was read: the kernel runs on it first.
+    verdict
+        Instead of ``cert_text``: the kernel's verdict already obtained for the data ``subject`` was
+        read from (the second value of :func:`verify.certificate.load_checked`).
+        A certificate subject needs one of the two (:class:`ValueError` otherwise); only an audit
+        without a certificate has neither. The status shown is the kernel's, never the file's.
     simulations
         A simulations file for the controller comparison; default: ``out_dir/../simulations.json``
         when it exists (the section is skipped otherwise).
@@ -122,8 +136,22 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
     sims = Path(simulations) if simulations is not None else find_simulations(out)
     if simulations is not None and not sims.is_file():  # type: ignore[union-attr]
         raise InputError(f"--simulations: {sims}: no such file")
-    an = analysis if analysis is not None else analyse(subject, cert_text=cert_text, check=check, simulations=sims,
-                                                       ray=ray)
+    # -- the kernel first: a rejected certificate raises here, before any work or file ----------------
+    kernel: dict[str, Any] | None = None
+    if cert_text is not None:
+        kernel = kernel_verdict(cert_text, subject.source)
+    elif verdict is not None:
+        kernel = report_verdict(verdict)
+    elif "level" in subject.cert or subject.level is not None:
+        raise ValueError(f"write_report: {subject.source}: a certificate is reported only with the kernel's "
+                         "verdict (give cert_text, or the verdict of verify.certificate.load_checked)")
+    if kernel is not None:
+        subject = dataclasses.replace(subject, status=str(kernel["status"]))
+    if analysis is not None:
+        an = analysis
+        an.kernel = kernel
+    else:
+        an = analyse(subject, kernel=kernel, simulations=sims, ray=ray)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -159,7 +187,7 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
             H.multigains_section(subject, an),
             H.controllers_section(subject, an, fig_html.get("controllers", "")),
             H.reproduce_section(reproduce_commands(subject, out, audit_command=audit_command)),
-            H.versions_section(subject.cert.get("tools") if isinstance(subject.cert.get("tools"), Mapping) else None),
+            H.versions_section(H.informational(subject.cert, "tools")),
             H.notes_section(an, {k: v for k, v in fig_skips.items() if k != "controllers" or an.simulations}),
         ]
         head = title or (f"Certificate report: {subject.model_name}" + (f" ({subject.config})" if subject.config else ""))
@@ -179,15 +207,28 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
                         kernel=an.kernel, timings=dict(an.timings))
 
 
-def report_certificate(cert_path: str | Path, out_dir: str | Path, *, check: bool = True,
+def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
                        simulations: str | Path | None = None) -> ReportResult:
-    """``verify report CERT --out DIR``: read the certificate, run the kernel, write the report."""
+    """``verify report CERT --out DIR``: run the kernel on the certificate, then write its report.
+
+    The file is read once, by :func:`verify.certificate.load_checked`, which runs the trusted kernel
+    on those bytes: :class:`~verify.errors.CertificateRejected` (exit 1) for a certificate the kernel
+    rejects, :class:`~verify.errors.InputError` (exit 2) for one it cannot read; nothing is written
+    in either case. An inconclusive certificate is reported as such."""
+    from ..certificate import load_checked
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():  # the output path before any work
+        raise InputError(f"--out: {out} exists and is not a directory")
     p = Path(cert_path)
-    data = read_certificate(p)
-    text = p.read_text(encoding="utf-8")
-    shown = display_path(p)
-    subject = subject_from_certificate(data, source=str(p), path=shown)
-    return write_report(subject, out_dir, cert_text=text, check=check, simulations=simulations)
+    t0 = time.perf_counter()
+    data, verdict = load_checked(p)
+    seconds = time.perf_counter() - t0
+    if not isinstance(data, dict):  # pragma: no cover - the kernel accepts only objects
+        raise InputError(f"{p}: expected a JSON object (a certificate)")
+    data = json.loads(json.dumps(data))  # a private copy: the kernel's memo keeps the original
+    subject = subject_from_certificate(data, source=str(p), path=display_path(p))
+    return write_report(subject, out, verdict={**verdict, "seconds": seconds}, simulations=simulations)
 
 
 def figure_names(result: ReportResult) -> Sequence[str]:
