@@ -454,7 +454,7 @@ def test_bad_gains_files(tmp_path: Path) -> None:
         load_gain(tmp_path, "x", A, B)
     f = tmp_path / "gains.toml"
     f.write_text("default = [\n")
-    with pytest.raises(InputError, match="malformed TOML"):
+    with pytest.raises(InputError, match="gains.toml: invalid TOML"):
         list_gains(tmp_path)
     f.write_text('default = "b"\n[gains.a]\nkind = "lmi"\nkappa = 0.1\n')
     with pytest.raises(InputError, match=r"default: 'b' is not a preset \(available: a\)"):

@@ -135,7 +135,7 @@ def _problem_dict() -> dict:
         (lambda d: d.__setitem__("B", [[0], [1]]), DimensionError, "B: expected shape 3x1"),
         (lambda d: d["workspace"].__setitem__("lower", [0.1] * len(d["workspace"]["lower"])), IllPosedError, "does not contain the origin"),
         (lambda d: d.__setitem__("epsilon", d["u_bar"] + 1), IllPosedError, "epsilon: .* >= u_bar/u_scale"),
-        (lambda d: d.__setitem__("K", [1.0, float("nan"), 2.0]), InputError, "K: contains NaN"),
+        (lambda d: d.__setitem__("K", [1.0, float("nan"), 2.0]), InputError, r"K\[1\]: expected a finite number, found nan"),
         (lambda d: d.pop("kappa"), InputError, "missing key 'kappa'"),
     ],
 )
@@ -149,9 +149,12 @@ def test_bad_problem(mutate, exc, match: str) -> None:  # type: ignore[no-untype
 def test_cli_level_json_and_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     p = tmp_path / "problem.json"
     p.write_text(json.dumps(_problem_dict()))
-    assert main(["level", str(p), "--method", "both", "--json"]) == 0
+    # the random K, P fail the decay condition: the level is then only geometric, and says so
+    assert main(["level", str(p), "--method", "both", "--json"]) == 2
+    assert "K: fails the decay condition" in capsys.readouterr().err
+    assert main(["level", str(p), "--method", "both", "--json", "--geometric"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {"level", "witness", "active"} <= set(out)
+    assert {"level", "witness", "active"} <= set(out) and out["geometric_only"] is True
     assert out["agreement_rel"] < 1e-9
     d = _problem_dict()
     d["P"] = [[1, 0, 0], [0, -1, 0], [0, 0, 1]]

@@ -1,5 +1,10 @@
 """Command line: ``verify <subcommand>``. Exit codes (contracts section 5):
-0 success, 1 refuted/invalid, 2 bad input or usage, 3 inconclusive or not applicable.
+0 success, 1 refuted/invalid, 2 bad input or usage, 3 inconclusive or not applicable; and 141
+(128 + SIGPIPE) when stdout is closed before the output is written (``verify ... | head``).
+
+Every error is one line on stderr: ``verify CMD: error: FILE: FIELD: ...`` for bad input (exit 2),
+``verify CMD: internal error (...)`` for a bug (exit 2; ``-vv`` shows the traceback). Output paths are
+checked before any work (:mod:`verify.outpaths`); input files are read strictly (:mod:`verify.jsonio`).
 """
 
 from __future__ import annotations
@@ -152,7 +157,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from .network.train import TrainSettings, train_network
 
     model = load_model(args.model, config=args.config)
-    out = check_output_file(args.out if args.out else model.network_path, option="--out")
+    out = check_output_file(model.network_path if args.out is None else args.out, option="--out")
     settings = TrainSettings(
         hidden=tuple(args.hidden),
         seed=args.seed,
@@ -291,7 +296,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .errors import Verdict
     from .pipeline import certify_model
 
-    out = check_output_file(args.out, option="--out") if args.out else None
+    out = check_output_file(args.out, option="--out") if args.out is not None else None
     bar = Progress("certifying")
     if args.method == "direct":
         from .direct_certificate import certify_direct_model
@@ -325,7 +330,9 @@ def cmd_certify(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (repeatable)")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="-v: the toolkit's INFO logs; -vv: its DEBUG logs, the solvers' logs (Pyomo, HiGHS) and "
+                        "the traceback of an error")
     p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
 

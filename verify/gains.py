@@ -43,7 +43,6 @@ from __future__ import annotations
 import decimal
 import logging
 import math
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
@@ -56,6 +55,7 @@ import scipy.linalg
 
 from . import tolerances as tol
 from .errors import DimensionError, IllPosedError, InputError, SolverError, check_shape
+from .limits import check_decimal_exponent, check_number_text
 
 __all__ = [
     "GAIN_KINDS",
@@ -103,6 +103,8 @@ def _to_fraction(x: Any, name: str) -> Fraction:
     if isinstance(x, Decimal):
         if not x.is_finite():
             raise InputError(f"{name}: expected a finite number, found {x}")
+        t = x.as_tuple()
+        check_decimal_exponent(int(t.exponent), len(t.digits), name, str(x))
         return Fraction(x)
     if isinstance(x, (float, np.floating)):
         xf = float(x)
@@ -111,6 +113,7 @@ def _to_fraction(x: Any, name: str) -> Fraction:
         return Fraction(repr(xf))
     if isinstance(x, str):
         s = x.strip()
+        check_number_text(s, name)  # before Decimal/Fraction build 10**e for "1e99999999"
         try:
             if "/" in s:
                 f = Fraction(s)
@@ -1244,14 +1247,12 @@ def gain_from_spec(spec: Mapping[str, Any], name: str, A: Any, B: Any) -> Gain:
 
 
 def _read_gains_file(folder: Path | str) -> tuple[Path, str | None, dict[str, Any]]:
+    from .model.spec import read_toml
+
     path = Path(folder) / "gains.toml"
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f, parse_float=Decimal)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no gains file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{path}: malformed TOML: {e}") from None
+    if not path.exists():
+        raise InputError(f"{path}: no gains file")
+    data = read_toml(path, str(path))  # one-line InputError for a directory, bad UTF-8, bad TOML...
     unknown = set(data) - {"default", "gains"}
     if unknown:
         raise InputError(f"{path}: unknown top-level keys {sorted(unknown)} (allowed: default, gains)")

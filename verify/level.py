@@ -37,7 +37,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import DimensionError, IllPosedError, InputError, SolverError, check_shape
+from .errors import DimensionError, IllPosedError, InputError, SolverError, VerifyError, check_shape
 from .network import ReluNetwork
 from .tolerances import BIGM_PAD
 
@@ -142,38 +142,49 @@ class LevelProblem:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, source: str = "problem") -> "LevelProblem":
+        """Read a problem (contracts section 4); every error names ``source`` and the field.
+
+        Numbers are JSON numbers, decimal strings or ``"p/q"`` ratios (within the limits of
+        :mod:`verify.limits`), read as the nearest doubles.
+        """
         if not isinstance(d, Mapping):
-            raise InputError(f"{source}: expected a JSON object")
+            raise InputError(f"{source}: expected a JSON object, found {_kind(d)}")
         required = ("network", "workspace", "u_bar", "epsilon", "A", "B", "K", "P", "kappa")
         for key in required:
             if key not in d:
                 raise InputError(f"{source}: missing key '{key}'")
-        net = ReluNetwork.from_dict(d["network"], source=f"{source}.network")
+        net = ReluNetwork.from_dict(d["network"], source=f"{source}: network")
         ws = d["workspace"]
         if not isinstance(ws, Mapping) or "lower" not in ws or "upper" not in ws:
-            raise InputError(f"{source}.workspace: expected an object with 'lower' and 'upper'")
+            raise InputError(f"{source}: workspace: expected an object with 'lower' and 'upper', found {_kind(ws)}")
 
-        def arr(value: Any, where: str) -> np.ndarray:
-            try:
-                a = np.array(_num(value, where), dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(f"{source}.{where}: expected numbers") from None
-            return a
+        def arr(value: Any, where: str, ndim: int) -> np.ndarray:
+            return _array(value, f"{source}: {where}", ndim)
 
-        return cls(
+        def scalar(key: str, default: Any = None) -> float:
+            value = d.get(key, default)
+            if isinstance(value, (list, tuple, Mapping)):
+                raise InputError(f"{source}: {key}: expected a number, found {_kind(value)}")
+            return float(arr(value, key, 0))
+
+        parts = dict(
             network=net,
-            lower=arr(ws["lower"], "workspace.lower"),
-            upper=arr(ws["upper"], "workspace.upper"),
-            A=arr(d["A"], "A"),
-            B=arr(d["B"], "B"),
-            K=arr(d["K"], "K"),
-            P=arr(d["P"], "P"),
-            kappa=float(arr(d["kappa"], "kappa")),
-            epsilon=float(arr(d["epsilon"], "epsilon")),
-            u_bar=float(arr(d["u_bar"], "u_bar")),
-            u_scale=float(arr(d.get("u_scale", 1), "u_scale")),
-            model=d.get("model"),
+            lower=arr(ws["lower"], "workspace.lower", 1),
+            upper=arr(ws["upper"], "workspace.upper", 1),
+            A=arr(d["A"], "A", 2),
+            B=arr(d["B"], "B", 2),
+            K=arr(d["K"], "K", 1),
+            P=arr(d["P"], "P", 2),
+            kappa=scalar("kappa"),
+            epsilon=scalar("epsilon"),
+            u_bar=scalar("u_bar"),
+            u_scale=scalar("u_scale", 1),
+            model=d.get("model") if isinstance(d.get("model"), str) else None,
         )
+        try:
+            return cls(**parts)  # type: ignore[arg-type]
+        except VerifyError as exc:  # shapes, definiteness...: the same message, naming the file
+            raise type(exc)(f"{source}: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -191,19 +202,111 @@ class LevelProblem:
         }
 
 
-def _num(value: Any, where: str) -> Any:
-    """Numbers, decimal strings and "p/q" ratios, nested in lists, to floats."""
+def _kind(value: Any) -> str:
+    """How a JSON value is described in messages: ``a list``, ``an object``, ``the string '1e9'``."""
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "an object"
+    if isinstance(value, str):
+        return f"the string {value[:40]!r}"
+    return type(value).__name__
+
+
+def _number(value: Any, where: str) -> float:
+    """One finite double from a JSON number, a decimal string or a ``"p/q"`` ratio."""
     from fractions import Fraction
 
-    if isinstance(value, list):
-        return [_num(v, where) for v in value]
-    if isinstance(value, bool):
-        raise ValueError(where)
-    if isinstance(value, (int, float)):
-        return float(value)
+    from .limits import check_number_text
+
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise InputError(f"{where}: expected a number, found {_kind(value)}")
     if isinstance(value, str):
-        return float(Fraction(value))
-    raise ValueError(where)
+        check_number_text(value, where)
+        try:
+            x = float(Fraction(value.strip()))
+        except (ValueError, ZeroDivisionError):
+            raise InputError(f"{where}: expected a number, decimal string or 'p/q', found {_kind(value)}") from None
+        except OverflowError:
+            raise InputError(f"{where}: {value!r} overflows a double (expected a finite number)") from None
+    else:
+        try:
+            x = float(value)
+        except OverflowError:
+            raise InputError(f"{where}: integer overflows a double (expected a finite number)") from None
+    if not math.isfinite(x):
+        raise InputError(f"{where}: expected a finite number, found {x}")
+    return x
+
+
+def _array(value: Any, where: str, ndim: int) -> np.ndarray:
+    """A float array of exactly ``ndim`` dimensions (0: a scalar, 1: a list of numbers, 2: a list
+    of rows of equal length) from JSON values; the message names ``where`` and what was found."""
+    want = ("a number", "a list of numbers", "a matrix (a list of rows of numbers)")[ndim]
+    if ndim == 0:
+        return np.array(_number(value, where))
+    if not isinstance(value, (list, tuple)):
+        raise InputError(f"{where}: expected {want}, found {_kind(value)}")
+    if ndim == 1:
+        bad = next((i for i, v in enumerate(value) if isinstance(v, (list, tuple, Mapping))), None)
+        if bad is not None:
+            raise InputError(f"{where}[{bad}]: expected a number, found {_kind(value[bad])}")
+        return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)], dtype=float)
+    rows = [_array(r, f"{where}[{i}]", 1) for i, r in enumerate(value)]
+    if len({r.size for r in rows}) > 1:
+        raise DimensionError(f"{where}: rows of unequal length {[r.size for r in rows]}")
+    return np.array(rows, dtype=float).reshape(len(rows), rows[0].size if rows else 0)
+
+
+#: Why a level without the decay condition is not an invariance claim (appended to the messages).
+NOT_INVARIANT = "without decay the level is purely geometric, not invariant (pass --geometric to compute it anyway)"
+
+
+def decay_status(problem: LevelProblem) -> dict[str, Any]:
+    r"""Whether ``K``, ``P``, ``kappa`` satisfy the decay condition
+    :math:`(A+BK)^\top P + P(A+BK) \preceq -\kappa P` with :math:`\kappa > 0`, which makes every
+    level set :math:`E(P, c)` forward invariant under :math:`v = Kz` (eq:CLF_derivative).
+
+    The check is :func:`verify.gains.validate_gain`, in exact rationals on the decimals the
+    problem's doubles spell. Without it the level of a problem is purely geometric: the largest
+    :math:`E(P, c)` inside the constraint set, which trajectories may leave.
+
+    Returns
+    -------
+    dict
+        ``{"holds": True, "kappa": "0.01", "strict": bool, "kappa_max": float}``, or
+        ``{"holds": False, "field": "K" or "kappa", "reason": "..."}``.
+    """
+    from fractions import Fraction
+
+    from .gains import Gain, decay_rate, validate_gain
+
+    kappa = Fraction(repr(problem.kappa))
+    if kappa <= 0:
+        return {"holds": False, "field": "kappa", "kappa": repr(problem.kappa),
+                "reason": f"expected a decay rate > 0, found {problem.kappa!r}"}
+    gain = Gain(name="problem", kind="preset", K_exact=tuple(problem.K.tolist()),
+                P_exact=tuple(map(tuple, problem.P.tolist())), kappa_exact=kappa)
+    try:
+        chk = validate_gain(problem.A, problem.B, gain)
+    except IllPosedError:
+        try:
+            best = f"{decay_rate(problem.A, problem.B, problem.K, problem.P):.6g}"
+        except VerifyError:  # pragma: no cover - P was checked positive definite
+            best = "undefined"
+        return {"holds": False, "field": "K", "kappa": repr(problem.kappa),
+                "reason": f"fails the decay condition (A+BK)'P + P(A+BK) <= -kappa P for this P and "
+                          f"kappa = {problem.kappa!r} (largest kappa for this K and P: {best})"}
+    return {"holds": True, "kappa": repr(problem.kappa), "strict": chk.decay_strict, "kappa_max": chk.kappa_max}
+
+
+def check_decay(problem: LevelProblem, *, source: str = "problem") -> dict[str, Any]:
+    """:func:`decay_status`, raising :class:`IllPosedError` (naming ``source`` and the field ``K``
+    or ``kappa``) when the condition fails."""
+    status = decay_status(problem)
+    if not status["holds"]:
+        raise IllPosedError(f"{source}: {status['field']}: {status['reason']}; {NOT_INVARIANT}")
+    return status
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,10 @@ from typing import Any
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE = 0, 1, 2, 3
+#: Largest number of simulation steps (t_final / dt); every step's state is allocated up front.
+MAX_STEPS = 1_000_000
+#: Largest MPC horizon (intervals) accepted on the command line.
+MAX_HORIZON = 10_000
 
 
 def _positive(text: str) -> float:
@@ -41,8 +45,8 @@ def _positive_int(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}")
+    if not 1 <= v <= MAX_HORIZON:
+        raise argparse.ArgumentTypeError(f"expected an integer in 1..{MAX_HORIZON}, found {text!r}")
     return v
 
 
@@ -103,10 +107,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..model import load_model
     from .base import NotApplicableError
+    from .constants import DEFAULT_T_FINAL
     from .simulate import run
 
     if args.case is None and args.x0 is None:
         raise InputError("simulate: give --case 1|2 or --x0")
+    t_final = args.t_final if args.t_final is not None else DEFAULT_T_FINAL.get(args.case, max(DEFAULT_T_FINAL.values()))
+    if t_final / args.dt > MAX_STEPS:  # memory for every step is allocated up front: refuse, do not hang
+        raise InputError(f"--dt {args.dt:g}, --t-final {t_final:g}: {t_final / args.dt:.3g} steps, more than the "
+                         f"limit of {MAX_STEPS}")
     model = load_model(args.model)
     x0 = tuple(args.x0) if args.x0 is not None else None
     if x0 is not None and (len(x0) != model.n or not all(math.isfinite(v) for v in x0)):

@@ -42,13 +42,28 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ..errors import InputError
+from ..limits import (
+    MAX_EXACT_BITS,
+    MAX_EXPR_CHARS,
+    MAX_EXPR_DEPTH,
+    MAX_EXPR_NODES,
+    MAX_MAGNITUDE,
+    MAX_POWER,
+    check_number_text,
+)
 
 #: Functions of the grammar (one argument each).
 FUNCTIONS: tuple[str, ...] = ("sin", "cos", "tan", "asin", "acos", "atan", "sqrt", "exp", "log", "sec")
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_MAX_LITERAL = Fraction(10) ** 300  # beyond this a double overflows in the numpy evaluator
+_CLIP = 120  # characters of an expression quoted in an error message
+_MAX_LITERAL = Fraction(MAX_MAGNITUDE)  # beyond this a double overflows in the numpy evaluator
 _DECIMAL = re.compile(r"^(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
+
+
+def _clip(text: str) -> str:
+    """``text`` cut to :data:`_CLIP` characters for a one-line message."""
+    return text if len(text) <= _CLIP else text[: _CLIP - 3] + "..."
 
 
 def _is_terminating(v: Fraction) -> bool:
@@ -241,15 +256,20 @@ def parse(text: str, names: Iterable[str], *, where: str = "expression") -> Expr
         ``where`` and the offending token.
     """
     if not isinstance(text, str):
-        raise InputError(f"{where}: expected an expression string, found {type(text).__name__} {text!r}")
+        raise InputError(f"{where}: expected an expression string, found {type(text).__name__} {_clip(repr(text))}")
+    if len(text) > MAX_EXPR_CHARS:
+        raise InputError(f"{where}: expression of {len(text)} characters, longer than the limit of {MAX_EXPR_CHARS}")
     allowed = frozenset(names)
     src = text.strip()
     if not src:
         raise InputError(f"{where}: empty expression")
+    quoted = _clip(repr(text))
     try:
         tree = ast.parse(src, mode="eval")
     except SyntaxError as exc:
-        raise InputError(f"{where}: cannot parse {text!r}: {exc.msg}") from None
+        raise InputError(f"{where}: cannot parse {quoted}: {exc.msg}") from None
+    except (RecursionError, MemoryError):  # e.g. 3,000 unary minus signs: Python's parser gives up
+        raise InputError(f"{where}: expression nested deeper than {MAX_EXPR_DEPTH} levels") from None
 
     def seg(node: ast.AST) -> str:
         s = ast.get_source_segment(src, node)
@@ -257,17 +277,21 @@ def parse(text: str, names: Iterable[str], *, where: str = "expression") -> Expr
 
     def bad(node: ast.AST, what: str, token: str | None = None) -> InputError:
         return InputError(
-            f"{where}: {what} '{seg(node) if token is None else token}' is not allowed in {text!r} "
+            f"{where}: {what} '{_clip(seg(node)) if token is None else token}' is not allowed in {quoted} "
             f"(allowed: decimal numbers, declared names, + - * /, unary -, ** k, {', '.join(FUNCTIONS)})"
         )
 
-    def conv(node: ast.AST) -> Expr:
+    def conv(node: ast.AST, depth: int = 1, power: int = 1) -> Expr:
+        """``depth``: of this node; ``power``: the product of the exponents of the enclosing powers."""
+        if depth > MAX_EXPR_DEPTH:
+            raise InputError(f"{where}: expression nested deeper than {MAX_EXPR_DEPTH} levels in {quoted}")
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise bad(node, "constant")
             s = seg(node)
             if not _DECIMAL.match(s):
                 raise bad(node, "numeric literal")
+            check_number_text(s, f"{where}: numeric literal")
             value = Fraction(s)
             if value > _MAX_LITERAL:
                 raise InputError(f"{where}: numeric literal '{s}' is too large")
@@ -275,13 +299,13 @@ def parse(text: str, names: Iterable[str], *, where: str = "expression") -> Expr
         if isinstance(node, ast.Name):
             if node.id not in allowed:
                 if node.id in FUNCTIONS:
-                    raise InputError(f"{where}: function '{node.id}' used without an argument in {text!r}")
-                raise InputError(f"{where}: unknown name '{node.id}' in {text!r}")
+                    raise InputError(f"{where}: function '{node.id}' used without an argument in {quoted}")
+                raise InputError(f"{where}: unknown name '{node.id}' in {quoted}")
             return Var(node.id)
         if isinstance(node, ast.UnaryOp):
             if not isinstance(node.op, ast.USub):
                 raise bad(node, "unary operator", _OP_TOKENS.get(type(node.op), type(node.op).__name__))
-            return Neg(conv(node.operand))
+            return Neg(conv(node.operand, depth + 1, power))
         if isinstance(node, ast.BinOp):
             if isinstance(node.op, ast.Pow):
                 k = node.right
@@ -292,21 +316,27 @@ def parse(text: str, names: Iterable[str], *, where: str = "expression") -> Expr
                     or not re.fullmatch(r"[0-9]+", seg(k))
                 ):
                     raise InputError(
-                        f"{where}: exponent must be a non-negative integer literal, found '{seg(k)}' in {text!r}"
+                        f"{where}: exponent must be a non-negative integer literal, found '{_clip(seg(k))}' in {quoted}"
                     )
-                return Pow(conv(node.left), int(seg(k)))
+                kk = int(seg(k)) if len(seg(k)) <= 6 else MAX_POWER + 1
+                if kk > MAX_POWER:
+                    raise InputError(f"{where}: exponent {_clip(seg(k))} is larger than the limit of {MAX_POWER} in {quoted}")
+                if power * max(kk, 1) > MAX_POWER:
+                    raise InputError(f"{where}: nested powers amount to an exponent of {power * kk}, larger than the "
+                                     f"limit of {MAX_POWER}, in {quoted}")
+                return Pow(conv(node.left, depth + 1, power * max(kk, 1)), kk)
             ops: dict[type, Callable[[Expr, Expr], Expr]] = {ast.Add: Add, ast.Sub: Sub, ast.Mult: Mul, ast.Div: Div}
             for op_type, cls in ops.items():
                 if isinstance(node.op, op_type):
-                    return cls(conv(node.left), conv(node.right))
+                    return cls(conv(node.left, depth + 1, power), conv(node.right, depth + 1, power))
             raise bad(node, "operator", _OP_TOKENS.get(type(node.op), type(node.op).__name__))
         if isinstance(node, ast.Call):
             func = node.func
             if not isinstance(func, ast.Name) or func.id not in FUNCTIONS:
                 raise bad(func, "function")
             if node.keywords or len(node.args) != 1 or isinstance(node.args[0], ast.Starred):
-                raise InputError(f"{where}: {func.id} takes exactly one argument, found '{seg(node)}' in {text!r}")
-            return Call(func.id, conv(node.args[0]))
+                raise InputError(f"{where}: {func.id} takes exactly one argument, found '{_clip(seg(node))}' in {quoted}")
+            return Call(func.id, conv(node.args[0], depth + 1, power))
         raise bad(node, f"construct ({type(node).__name__})")
 
     return conv(tree.body)
@@ -384,6 +414,47 @@ def free_vars(e: Expr) -> frozenset[str]:
     return frozenset(out)
 
 
+def tree_measures(e: Expr, *, cap: int = MAX_EXPR_NODES) -> tuple[int, int, int]:
+    """``(nodes, depth, power)`` of ``e`` counted as a tree: a shared subtree (an inlined definition)
+    counts once per use, as a printer or a non-memoising evaluator would see it. ``power`` is the
+    largest product of the exponents of nested powers on a path (``(x**8)**8``: 64). Linear in the
+    number of distinct nodes (memoised by identity, iterative); counts saturate at ``cap + 1``."""
+    memo: dict[int, tuple[int, int, int]] = {}
+    stack: list[tuple[Expr, bool]] = [(e, False)]
+    while stack:
+        x, ready = stack.pop()
+        if id(x) in memo:
+            continue
+        kids = children(x)
+        if not ready:
+            stack.append((x, True))
+            stack.extend((c, False) for c in kids if id(c) not in memo)
+            continue
+        sub = [memo[id(c)] for c in kids]
+        nodes = min(1 + sum(m[0] for m in sub), cap + 1)
+        depth = min(1 + max((m[1] for m in sub), default=0), cap + 1)
+        power = min(max((m[2] for m in sub), default=1), cap + 1)
+        if isinstance(x, Pow):
+            power = min(power * max(x.exponent, 1), cap + 1)
+        memo[id(x)] = (nodes, depth, power)
+    return memo[id(e)]
+
+
+def check_limits(e: Expr, where: str) -> None:
+    """Raise :class:`InputError` naming ``where`` if ``e`` (with its definitions inlined) exceeds
+    :data:`~verify.limits.MAX_EXPR_NODES`, :data:`~verify.limits.MAX_EXPR_DEPTH` or
+    :data:`~verify.limits.MAX_POWER` (definitions that square each other grow exponentially when
+    inlined; each one alone is within the limits of :func:`parse`)."""
+    nodes, depth, power = tree_measures(e)
+    if nodes > MAX_EXPR_NODES:
+        raise InputError(f"{where}: expression larger than {MAX_EXPR_NODES} nodes with its definitions inlined")
+    if depth > MAX_EXPR_DEPTH:
+        raise InputError(f"{where}: expression nested deeper than {MAX_EXPR_DEPTH} levels with its definitions inlined")
+    if power > MAX_POWER:
+        raise InputError(f"{where}: nested powers amount to an exponent of {power if power <= MAX_EXPR_NODES else 'more than ' + str(MAX_EXPR_NODES)}, "
+                         f"larger than the limit of {MAX_POWER}, with its definitions inlined")
+
+
 def substitute(e: Expr, mapping: Mapping[str, Expr]) -> Expr:
     """Replace every ``Var(name)`` with ``name`` in ``mapping`` by ``mapping[name]`` (simultaneously,
     not recursively). Unchanged subtrees are returned as the same objects, and replacements are
@@ -431,6 +502,7 @@ def inline_definitions(definitions: Mapping[str, Expr], *, where: str = "definit
     """
     done: dict[str, Expr] = {}
     state: dict[str, int] = {}  # 1 = in progress, 2 = done
+    chain: dict[str, int] = {}  # longest chain of references from a definition
 
     def visit(name: str, path: list[str]) -> Expr:
         if state.get(name) == 2:
@@ -438,10 +510,17 @@ def inline_definitions(definitions: Mapping[str, Expr], *, where: str = "definit
         if state.get(name) == 1:
             cycle = path[path.index(name):] + [name]
             raise InputError(f"{where}: cyclic definitions {' -> '.join(cycle)}")
+        if len(path) >= MAX_EXPR_DEPTH:  # bounds the recursion; chain[] below catches the same in any order
+            raise InputError(f"{where}: definitions refer to each other more than {MAX_EXPR_DEPTH} levels deep "
+                             f"({' -> '.join(path[:2])} -> ... -> {name})")
         state[name] = 1
         body = definitions[name]
         deps = sorted(free_vars(body) & definitions.keys())
         sub = {d: visit(d, path + [name]) for d in deps}
+        chain[name] = 1 + max((chain[d] for d in deps), default=0)
+        if chain[name] > MAX_EXPR_DEPTH:
+            raise InputError(f"{where}: definitions refer to each other more than {MAX_EXPR_DEPTH} levels deep "
+                             f"(through {name})")
         done[name] = substitute(body, sub) if sub else body
         state[name] = 2
         return done[name]
@@ -645,8 +724,27 @@ class NotRationalError(InputError):
     """The expression calls a transcendental function (or divides by zero): no exact rational value."""
 
 
+class ExactTooLargeError(InputError):
+    """An exact intermediate value beyond :data:`~verify.limits.MAX_EXACT_BITS` (minutes of
+    big-integer arithmetic otherwise)."""
+
+
+def _bits(v: Fraction) -> int:
+    return max(v.numerator.bit_length(), v.denominator.bit_length())
+
+
+def _bounded(v: Fraction, e: Expr) -> Fraction:
+    if _bits(v) > MAX_EXACT_BITS:
+        raise ExactTooLargeError(f"exact value of '{short(e)}' needs more than {MAX_EXACT_BITS} bits")
+    return v
+
+
 def eval_exact(e: Expr, env: Mapping[str, Fraction] | None = None) -> Fraction:
-    """Exact value of a rational expression (no function calls) at exact variable values."""
+    """Exact value of a rational expression (no function calls) at exact variable values.
+
+    Raises :class:`NotRationalError` for a function call or a division by zero, and
+    :class:`ExactTooLargeError` when a numerator or denominator would exceed
+    :data:`~verify.limits.MAX_EXACT_BITS` bits (checked before each power is computed)."""
     env = env or {}
     if isinstance(e, Num):
         return e.value
@@ -657,18 +755,21 @@ def eval_exact(e: Expr, env: Mapping[str, Fraction] | None = None) -> Fraction:
     if isinstance(e, Neg):
         return -eval_exact(e.arg, env)
     if isinstance(e, Add):
-        return eval_exact(e.left, env) + eval_exact(e.right, env)
+        return _bounded(eval_exact(e.left, env) + eval_exact(e.right, env), e)
     if isinstance(e, Sub):
-        return eval_exact(e.left, env) - eval_exact(e.right, env)
+        return _bounded(eval_exact(e.left, env) - eval_exact(e.right, env), e)
     if isinstance(e, Mul):
-        return eval_exact(e.left, env) * eval_exact(e.right, env)
+        return _bounded(eval_exact(e.left, env) * eval_exact(e.right, env), e)
     if isinstance(e, Div):
         den = eval_exact(e.right, env)
         if den == 0:
             raise NotRationalError(f"division by zero in '{short(e)}'")
-        return eval_exact(e.left, env) / den
+        return _bounded(eval_exact(e.left, env) / den, e)
     if isinstance(e, Pow):
-        return eval_exact(e.base, env) ** e.exponent
+        base = eval_exact(e.base, env)
+        if _bits(base) * e.exponent > MAX_EXACT_BITS + e.exponent:
+            raise ExactTooLargeError(f"exact value of '{short(e)}' needs more than {MAX_EXACT_BITS} bits")
+        return base**e.exponent
     if isinstance(e, Call):
         raise NotRationalError(f"'{e.func}' has no exact rational value in '{short(e)}'")
     raise TypeError(f"not an expression: {e!r}")

@@ -62,10 +62,13 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import DimensionError, IllPosedError, InputError
+from ..limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
 from .expr import (
     FUNCTIONS,
     Expr,
+    ExactTooLargeError,
     NotRationalError,
+    check_limits,
     eval_exact,
     exact_string,
     free_vars,
@@ -95,28 +98,55 @@ _RATIO = re.compile(r"^[+-]?[0-9]+/[0-9]+$")
 # Reading helpers (every error names source and field)
 # --------------------------------------------------------------------------------------------
 def read_toml(path: Path, source: str) -> dict[str, Any]:
-    """Read a TOML file with exact decimals (``parse_float=Decimal``)."""
+    """Read a TOML file with exact decimals (``parse_float=Decimal``).
+
+    Every failure is one :class:`InputError` naming ``source``: a missing file, a directory, a pipe,
+    an unreadable or non-UTF-8 file (:func:`verify.jsonio.read_text`), invalid TOML, nesting so deep
+    that the parser runs out of stack, or an integer beyond Python's digit limit.
+    """
+    from ..jsonio import read_text
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{source}: file not found") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{source}: not UTF-8 text ({exc.reason})") from None
+        text = read_text(path, what="TOML file")
+    except InputError as exc:
+        raise InputError(f"{source}: {str(exc).split(': ', 1)[-1]}") from None
     try:
         return tomllib.loads(text, parse_float=Decimal)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{source}: invalid TOML: arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer literal with more than 4300 digits
+        raise InputError(f"{source}: invalid TOML: {str(exc).splitlines()[0]}") from None
 
 
 def exact_number(value: Any, where: str) -> Fraction:
-    """An exact number from a decimal/ratio string, an int or a Decimal; never a binary float."""
+    """An exact number from a decimal/ratio string, an int or a Decimal; never a binary float.
+
+    Within the limits of :mod:`verify.limits`: at most ``MAX_DIGITS`` digits, and ``|x| <= 1e300``
+    (beyond, the double evaluators overflow)."""
+    x = _exact_number(value, where)
+    if abs(x) > MAX_MAGNITUDE:
+        raise InputError(f"{where}: {_clip(str(value))} is out of range (|x| <= 1e300)")
+    return x
+
+
+def _clip(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _exact_number(value: Any, where: str) -> Fraction:
     if isinstance(value, bool):
         raise InputError(f"{where}: expected a decimal string, found bool {value!r}")
     if isinstance(value, int):
+        if len(str(abs(value))) > MAX_DIGITS:
+            raise InputError(f"{where}: integer with more than {MAX_DIGITS} digits")
         return Fraction(value)
     if isinstance(value, Decimal):
         if not value.is_finite():
             raise InputError(f"{where}: expected a finite decimal, found {value}")
+        t = value.as_tuple()
+        check_decimal_exponent(int(t.exponent), len(t.digits), where, str(value))
         return Fraction(value)
     if isinstance(value, float):
         raise InputError(
@@ -124,6 +154,7 @@ def exact_number(value: Any, where: str) -> Fraction:
         )
     if isinstance(value, str):
         s = value.strip()
+        check_number_text(s, where)
         if _EXACT.match(s):
             try:
                 return Fraction(Decimal(s))
@@ -367,6 +398,7 @@ def build_spec(
     def expand(text: str, variables: Sequence[str], where: str) -> Expr:
         tree = parse(text, symbols | set(variables), where=where)
         out = substitute(tree, constants)
+        check_limits(out, where)
         stray = sorted(free_vars(out) - set(variables))
         if stray:
             allowed = ", ".join(variables) if variables else "none (parameters only)"
@@ -395,6 +427,10 @@ def build_spec(
         u_e = eval_exact(expand(u_e_text, (), f"{S}: u_e"))
     except NotRationalError as exc:
         raise InputError(f"{S}: u_e: expected an exact rational expression of the parameters ({exc})") from None
+    except ExactTooLargeError as exc:
+        raise InputError(f"{S}: u_e: {exc}") from None
+    if abs(u_e) > MAX_MAGNITUDE:
+        raise InputError(f"{S}: u_e: the value is out of range (|u_e| <= 1e300)")
 
     # --- network inputs
     if "network_inputs" not in raw:

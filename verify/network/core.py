@@ -162,11 +162,21 @@ class ReluNetwork:
             weights.append(_numeric_array(layer["weight"], f"{where}.weight", ndim=2))
             biases.append(_numeric_array(layer["bias"], f"{where}.bias", ndim=1))
         meta = {k: v for k, v in d.items() if k not in ("inputs", "layers")}
-        return cls(inputs=tuple(inputs), weights=tuple(weights), biases=tuple(biases), metadata=meta)
+        return build_network(tuple(inputs), weights, biases, meta, source=source)
 
     def with_layers(self, weights: Sequence[np.ndarray], biases: Sequence[np.ndarray]) -> "ReluNetwork":
         """A copy with other parameters (same inputs and metadata)."""
         return ReluNetwork(self.inputs, tuple(weights), tuple(biases), self.metadata)
+
+
+def build_network(inputs: Sequence[str], weights: Sequence[np.ndarray], biases: Sequence[np.ndarray],
+                  metadata: Mapping[str, Any] | None = None, *, source: str) -> ReluNetwork:
+    """:class:`ReluNetwork` from parts read out of a file: a validation error names ``source``
+    (the file) before the field, e.g. ``net.json: network.layers[1].weight: expected 5 columns``."""
+    try:
+        return ReluNetwork(tuple(inputs), tuple(weights), tuple(biases), dict(metadata or {}))
+    except InputError as exc:
+        raise type(exc)(f"{source}: {exc}") from None
 
 
 def _numeric_array(value: Any, where: str, *, ndim: int) -> np.ndarray:
@@ -197,6 +207,8 @@ def validate_network(net: ReluNetwork) -> None:
     if not net.inputs:
         raise InputError("network.inputs: expected at least one input name")
     for name in net.inputs:
+        if not isinstance(name, str):
+            raise InputError(f"network.inputs: expected names (strings), found {type(name).__name__} {name!r}")
         if not _INPUT_NAME.match(name):
             raise InputError(f"network.inputs: unknown input name '{name}' (expected z1..zn or v)")
     if len(set(net.inputs)) != len(net.inputs):

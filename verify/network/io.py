@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import InputError
+from ..jsonio import check_input_file, read_json
+from ..outpaths import atomic_write_text
 from .core import ReluNetwork
 
 
@@ -18,8 +20,7 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> Re
     ``inputs`` names the inputs for formats that do not carry the contract's names (ONNX, torch).
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such network file")
+    check_input_file(p, what="network file")
     suffix = p.suffix.lower()
     if suffix == ".onnx":
         from .onnx_io import load_onnx
@@ -29,11 +30,7 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> Re
         from .torch_io import load_torch
 
         return load_torch(p, inputs=inputs)
-    try:
-        data = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not valid JSON ({exc})") from None
-    net = ReluNetwork.from_dict(data, source=str(p))
+    net = ReluNetwork.from_dict(read_json(p, what="network file"), source=str(p))
     if inputs is not None and tuple(inputs) != net.inputs:
         raise InputError(f"{p}.inputs: expected {list(inputs)}, found {list(net.inputs)}")
     return net
@@ -41,7 +38,4 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> Re
 
 def save_network(net: ReluNetwork, path: str | Path) -> None:
     """Write the JSON network format atomically (no half-written file on failure)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(net.to_dict(), indent=1) + "\n")
-    tmp.replace(p)
+    atomic_write_text(Path(path), json.dumps(net.to_dict(), indent=1, allow_nan=False) + "\n")

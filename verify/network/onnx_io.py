@@ -12,8 +12,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from .core import ReluNetwork
+from ..errors import InputError, VerifyError
+from ..jsonio import check_input_file
+from .core import ReluNetwork, build_network
 from .torch_io import _names
 
 
@@ -104,17 +105,26 @@ def network_from_onnx_model(model: Any, *, inputs: Sequence[str] | None, source:
         if "inputs" in meta:
             inputs = [s.strip() for s in meta["inputs"].split(",")]
     names = _names(weights[0].shape[1], inputs, source)
-    return ReluNetwork(inputs=names, weights=tuple(weights), biases=tuple(biases))
+    return build_network(names, weights, biases, source=source)
 
 
 def load_onnx(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
     """Read an ``.onnx`` file."""
     onnx = _onnx()
+    check_input_file(path, what="ONNX file")
     try:
         model = onnx.load(str(path))
     except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input
         raise InputError(f"{path}: not a readable ONNX file ({type(exc).__name__})") from None
-    return network_from_onnx_model(model, inputs=inputs, source=str(path))
+    try:
+        return network_from_onnx_model(model, inputs=inputs, source=str(path))
+    except VerifyError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError) as exc:
+        # a graph that parses but is not the Gemm/Relu chain in some way the checks above miss
+        # (a missing initializer, a string tensor, shapes that do not broadcast)
+        raise InputError(f"{path}: not a supported ONNX network ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else 'malformed graph'})") from None
 
 
 def save_onnx(net: ReluNetwork, path: str | Path) -> None:

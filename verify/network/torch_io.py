@@ -10,8 +10,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from .core import ReluNetwork
+from ..errors import InputError, VerifyError
+from ..jsonio import check_input_file
+from .core import ReluNetwork, build_network
 
 
 def _names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[str, ...]:
@@ -73,7 +74,7 @@ def network_from_torch(obj: Any, *, inputs: Sequence[str] | None, source: str = 
     else:
         raise InputError(f"{source}: expected an nn.Sequential or a state_dict, found {type(obj).__name__}")
     names = _names(weights[0].shape[1], inputs, source)
-    return ReluNetwork(inputs=names, weights=tuple(weights), biases=tuple(biases))
+    return build_network(names, weights, biases, source=source)
 
 
 def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
@@ -85,6 +86,7 @@ def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
     """
     import torch
 
+    check_input_file(path, what="torch file")
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:
@@ -96,7 +98,14 @@ def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
         if inputs is None and isinstance(obj.get("inputs"), list):
             inputs = obj["inputs"]
         obj = obj["state_dict"]
-    return network_from_torch(obj, inputs=inputs, source=str(path))
+    try:
+        return network_from_torch(obj, inputs=inputs, source=str(path))
+    except VerifyError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, RuntimeError) as exc:
+        # e.g. a state_dict whose entries are not tensors, or tensors of a dtype torch cannot cast
+        raise InputError(f"{path}: not a supported torch network ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else 'malformed contents'})") from None
 
 
 def network_to_torch(net: ReluNetwork) -> Any:
