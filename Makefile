@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 
 ## the default suite (under ~10 minutes); slow tests are excluded
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest
 
 ## only the tests marked slow
 test-slow: $(STAMP)

@@ -112,9 +112,28 @@ def test_interval_and_lp_bounds_enclose_samples_and_nest(case: tuple[ReluNetwork
     assert lb.method == "lp"
     assert_encloses(ib, lb)
     assert_encloses(ib, sb)
-    assert_encloses(lb, sb, slack=1e-6)  # split bounds are at least as tight (up to rounding)
+    # Split bounds are usually at least as tight as the plain LP, but not always: each is derived
+    # from that run's LP duals, and a tighter earlier layer can change which dual HiGHS returns
+    # (see test_split_bounds_need_not_nest). Both are valid, which is what matters.
     for b in (ib, lb, sb):
         assert_contains_samples(b, net, X)
+
+
+def test_split_bounds_need_not_nest() -> None:
+    """Shrunk hypothesis example: the split-LP lower bound of a third-layer neuron (-0.5078) is
+    looser than the plain LP's (-0.4922, the true minimum); both enclose the exact range."""
+    W = (np.array([[0, 0, 0], [0, 0, 0], [0, -0.75, 0.5], [1, 0, 0.25], [0, 0, 0.25]], float),
+         np.array([[0, 0, 0, 0, 0], [0, 0, -0.5, 1.5, 0], [0, 0, 0, 0, 0.25]], float),
+         np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, -0.75, 0.25]], float), np.array([[0, 0, 0, 0]], float))
+    b = (np.array([0, 0, 0, 1.5, 0.0]), np.zeros(3), np.array([0, 0, 0, 0.5]), np.zeros(1))
+    net = ReluNetwork(("z3", "z4", "v"), W, b)
+    lo, hi = np.array([-1.0, 0, 0]), np.array([-0.75, 0.25, 1.0])
+    grid = np.stack(np.meshgrid(*[np.linspace(a, c, 41) for a, c in zip(lo, hi)]), -1).reshape(-1, 3)
+    true_min = net.pre_activations(grid)[2][:, 3].min()
+    assert true_min == pytest.approx(-0.4921875)
+    for bounds in (lp_tightened_bounds(net, lo, hi), lp_tightened_bounds(net, lo, hi, split_budget=12)):
+        assert bounds.lower[2][3] <= true_min
+        assert_contains_samples(bounds, net, grid)
 
 
 def test_lp_tightening_improves_a_two_layer_net() -> None:

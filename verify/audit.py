@@ -210,7 +210,7 @@ def network_facts(net: ReluNetwork, lower: Sequence[float] | np.ndarray, upper: 
 # ------------------------------------------------------------------------------------------------
 # Loading the audited network
 # ------------------------------------------------------------------------------------------------
-def load_audited_network(path: str | Path, model: FlatModel) -> tuple[ReluNetwork, str, str]:
+def load_audited_network(path: str | Path, model: FlatModel, *, allow_pickle: bool = False) -> tuple[ReluNetwork, str, str]:
     """Load a network file and check it against the model's network inputs.
 
     Returns ``(network, format, names_from)`` where ``format`` is ``json``/``onnx``/``torch`` and
@@ -225,6 +225,8 @@ def load_audited_network(path: str | Path, model: FlatModel) -> tuple[ReluNetwor
     from .network import load_network
 
     p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, not a network file")
     if not p.is_file():
         raise InputError(f"{p}: no such network file")
     fmt = NETWORK_FORMATS.get(p.suffix.lower(), "json")
@@ -234,12 +236,12 @@ def load_audited_network(path: str | Path, model: FlatModel) -> tuple[ReluNetwor
         net = load_network(p)
     else:
         try:
-            net = load_network(p)
+            net = load_network(p, allow_pickle=allow_pickle)
         except InputError as exc:
             if "does not name its inputs" not in str(exc):
                 raise
             names_from = "model"
-            net = load_network(p, inputs=expected)
+            net = load_network(p, inputs=expected, allow_pickle=allow_pickle)
     if net.n_inputs != len(expected):
         raise InputError(f"{p}: inputs: the network takes {net.n_inputs} inputs ({', '.join(net.inputs)}), "
                          f"the model {model.name} has {len(expected)} network inputs ({', '.join(expected)})")
@@ -677,7 +679,7 @@ class AuditResult:
 
 def audit_network(network_path: str | Path, model_arg: str | Path, *, config: str | None = None,
                   claimed_epsilon: Any = None, gain: str | None = None,
-                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True) -> AuditResult:
+                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False) -> AuditResult:
     """Audit a network file against a model (see the module docstring).
 
     Parameters
@@ -696,6 +698,8 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         Seconds for deciding the claim.
     kernel
         Re-check a box-tree proof of the claim with the trusted kernel.
+    allow_pickle
+        Admit a torch file holding a pickled module (loading it runs code from the file).
 
     Raises
     ------
@@ -714,7 +718,7 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
     warnings: list[str] = []
     t = time.perf_counter()
     model = load_model(model_arg, config=config)
-    net, fmt, names_from = load_audited_network(network_path, model)
+    net, fmt, names_from = load_audited_network(network_path, model, allow_pickle=allow_pickle)
     timings["load"] = time.perf_counter() - t
     lo, hi = model.workspace
     box = net.input_box

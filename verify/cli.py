@@ -106,7 +106,7 @@ def cmd_regions(args: argparse.Namespace) -> int:
     from .network import load_network
     from .regions import enumerate_regions
 
-    net = load_network(args.network)
+    net = load_network(args.network, allow_pickle=args.allow_pickle)
     lo, hi = _floats(args.lower, "--lower"), _floats(args.upper, "--upper")
     if lo is None or hi is None:
         box = net.input_box
@@ -340,6 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("network", help="network file (JSON, ONNX or torch)")
     r.add_argument("--lower", nargs="+", metavar="X", help="one lower bound per network input")
     r.add_argument("--upper", nargs="+", metavar="X", help="one upper bound per network input")
+    r.add_argument("--allow-pickle", action="store_true",
+                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.add_argument("--list", action="store_true", help="with --json: include every region")
     r.set_defaults(func=cmd_regions)

@@ -129,9 +129,11 @@ def test_torch_round_trip(tmp_path_factory: pytest.TempPathFactory, net: ReluNet
     assert np.array_equal(back.forward(X), net.forward(X))
     ref = network_to_torch(net)(torch.from_numpy(X)).detach().numpy()[:, 0]
     np.testing.assert_allclose(ref, net.forward(X), rtol=1e-12, atol=1e-12)
-    # a pickled Sequential with names supplied by the caller
+    # a pickled Sequential with names supplied by the caller: refused unless the caller trusts it
     torch.save(network_to_torch(net), d / "seq.pt")
-    seq = load_network(d / "seq.pt", inputs=net.inputs)
+    with pytest.raises(InputError, match="runs code from the file: pass --allow-pickle"):
+        load_network(d / "seq.pt", inputs=net.inputs)
+    seq = load_network(d / "seq.pt", inputs=net.inputs, allow_pickle=True)
     assert np.array_equal(seq.forward(X), net.forward(X))
 
 
@@ -176,4 +178,4 @@ def test_torch_unsupported_layer(tmp_path: Path) -> None:
     seq = torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.Tanh(), torch.nn.Linear(3, 1))
     torch.save(seq, tmp_path / "bad.pt")
     with pytest.raises(InputError, match="unsupported layer 1 \\(Tanh\\)"):
-        load_network(tmp_path / "bad.pt", inputs=["z1", "v"])
+        load_network(tmp_path / "bad.pt", inputs=["z1", "v"], allow_pickle=True)

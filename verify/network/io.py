@@ -14,10 +14,12 @@ from ..outpaths import atomic_write_text
 from .core import ReluNetwork
 
 
-def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> ReluNetwork:
+def load_network(path: str | Path, *, inputs: Sequence[str] | None = None, allow_pickle: bool = False) -> ReluNetwork:
     """Load a network from JSON, ONNX (``.onnx``) or torch (``.pt``/``.pth``) format.
 
     ``inputs`` names the inputs for formats that do not carry the contract's names (ONNX, torch).
+    ``allow_pickle`` admits torch files that hold a pickled module (loading one runs code from the
+    file; refused by default).
     """
     p = Path(path)
     check_input_file(p, what="network file")
@@ -29,7 +31,7 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None) -> Re
     if suffix in (".pt", ".pth"):
         from .torch_io import load_torch
 
-        return load_torch(p, inputs=inputs)
+        return load_torch(p, inputs=inputs, allow_pickle=allow_pickle)
     net = ReluNetwork.from_dict(read_json(p, what="network file"), source=str(p))
     if inputs is not None and tuple(inputs) != net.inputs:
         raise InputError(f"{p}.inputs: expected {list(inputs)}, found {list(net.inputs)}")

@@ -77,12 +77,13 @@ def network_from_torch(obj: Any, *, inputs: Sequence[str] | None, source: str = 
     return build_network(names, weights, biases, source=source)
 
 
-def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
-    """Read a ``.pt``/``.pth`` file holding a state_dict (or, if it is one, a pickled Sequential).
+def load_torch(path: Path, *, inputs: Sequence[str] | None, allow_pickle: bool = False) -> ReluNetwork:
+    """Read a ``.pt``/``.pth`` file holding a state_dict (or, with ``allow_pickle``, a pickled Sequential).
 
-    State dicts are read with ``weights_only=True``; a pickled module needs ``weights_only=False``,
-    which runs arbitrary code from the file, so it is tried only for files that are not state dicts
-    and only after the safe read failed.
+    State dicts are read with ``weights_only=True``. A pickled module needs ``weights_only=False``,
+    which runs arbitrary code from the file: it is refused unless the caller passes
+    ``allow_pickle=True`` (the CLI's ``--allow-pickle``) for a file it trusts, and even then tried
+    only after the safe read failed.
     """
     import torch
 
@@ -90,6 +91,9 @@ def load_torch(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:
+        if not allow_pickle:
+            raise InputError(f"{path}: not a state_dict readable with weights_only=True; loading a pickled torch "
+                             f"module runs code from the file: pass --allow-pickle only if you trust it") from None
         try:
             obj = torch.load(path, map_location="cpu", weights_only=False)
         except Exception as exc:  # noqa: BLE001 - any unreadable file is bad input

@@ -8,7 +8,6 @@ certificate, re-checked by the kernel (:func:`kernel_verdict`).
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -201,11 +200,9 @@ def load_simulations(path: Path) -> dict[str, Any]:
     ``controller`` and ``case``), ``{"runs": [...]}``, or ``{"clf/1": {...}, ...}``. Returns
     ``{"runs": [...], "source": path}`` with each run's controller and case filled in."""
     from ..errors import InputError
+    from ..jsonio import read_json
 
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable simulations file ({str(exc).splitlines()[0]})") from None
+    data = read_json(path, what="simulations file")
     runs: list[dict[str, Any]] = []
     if isinstance(data, Mapping) and isinstance(data.get("runs"), list):
         items: list[Any] = list(data["runs"])

@@ -92,6 +92,8 @@ def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
                    help="seconds for deciding the claim (default 120); running out is undecided (exit 3)")
     a.add_argument("--report", metavar="DIR", help="also write an HTML report (with --gain: of the certificate, "
                                                     "written beside it as certificate.json) and audit.json")
+    a.add_argument("--allow-pickle", action="store_true",
+                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_audit)
     return a
@@ -113,7 +115,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     if args.report:
         check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
     res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
-                        gain=args.gain, time_limit=args.time_limit)
+                        gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle)
     out = res.to_dict()
     if args.report:
         out["report"] = _write_audit_report(res, out, args)

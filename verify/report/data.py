@@ -9,7 +9,6 @@ this is for drawing and statistics, the kernel re-checks the tree exactly).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -228,13 +227,10 @@ def read_certificate(path: str | Path) -> dict[str, Any]:
     """Read a certificate file as plain JSON (numbers as floats/ints; strings kept), **unchecked**:
     for inspecting a file only. Anything that uses a certificate reads it with
     :func:`verify.certificate.load_checked` (the kernel first), as :func:`~verify.report.render.report_certificate` does."""
+    from ..jsonio import read_json
+
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such certificate file")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{p}: not valid JSON ({str(exc).splitlines()[0]})") from None
+    data = read_json(p, what="certificate file")
     if not isinstance(data, dict):
         raise InputError(f"{p}: expected a JSON object (a certificate)")
     return data
