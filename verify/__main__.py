@@ -1,5 +1,5 @@
 """``python -m verify``."""
 
-from .cli import main
+from verify.cli import main
 
 raise SystemExit(main())

@@ -41,15 +41,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import InputError, Verdict
+from verify.errors import InputError, Verdict
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .errorbound import EpsilonResult
-    from .gains import Gain
-    from .milp.extremes import RangeResult
-    from .model import FlatModel
-    from .network import ReluNetwork
-    from .regions import Region
+    from verify.errorbound import EpsilonResult
+    from verify.gains import Gain
+    from verify.milp.extremes import RangeResult
+    from verify.model import FlatModel
+    from verify.network import ReluNetwork
+    from verify.regions import Region
 
 logger = logging.getLogger(__name__)
 
@@ -176,7 +176,7 @@ def network_facts(net: ReluNetwork, lower: Sequence[float] | np.ndarray, upper: 
     InputError
         If the box has no full-dimensional region (an empty interior).
     """
-    from .regions import enumerate_regions
+    from verify.regions import enumerate_regions
 
     t0 = time.perf_counter()
     regs = list(enumerate_regions(net, lower, upper) if regions is None else regions)
@@ -222,7 +222,7 @@ def load_audited_network(path: str | Path, model: FlatModel, *, allow_pickle: bo
     InputError
         Unreadable file, or inputs that are not the model's (one line naming the field).
     """
-    from .network import load_network
+    from verify.network import load_network
 
     p = Path(path)
     if p.is_dir():
@@ -258,7 +258,7 @@ def error_bound_claim(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Se
     """The error-bound claim document that :func:`verify.check.check_error_bound` checks:
     ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` over the model's workspace, with its box tree
     (fields as in a certificate: the network and the system embedded, exact decimals)."""
-    from .certificate import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL, exact_str
+    from verify.certificate import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL, exact_str
 
     lo, hi = model.workspace_exact
     full = net.to_dict()
@@ -281,7 +281,7 @@ def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree:
 
     Returns the number of leaves; raises :class:`verify.check.CheckFailure` if a leaf fails.
     """
-    from .check import check_error_bound, load_exact
+    from verify.check import check_error_bound, load_exact
 
     return check_error_bound(load_exact(json.dumps(error_bound_claim(model, net, epsilon, tree)), "error-bound claim"))
 
@@ -338,7 +338,7 @@ def _float_down(q: Fraction) -> float:
 
 def _counterexample(model: FlatModel, net: ReluNetwork, point: Sequence[float], claimed: Fraction) -> dict[str, Any] | None:
     """Re-evaluate a candidate point: a counterexample dict if its rigorous error exceeds the claim."""
-    from .errorbound import point_error
+    from verify.errorbound import point_error
 
     err, xq = point_error(model, net, list(point))
     if err <= claimed:
@@ -351,7 +351,7 @@ def _counterexample(model: FlatModel, net: ReluNetwork, point: Sequence[float], 
 
 
 def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kernel: bool) -> dict[str, Any]:
-    from .report.data import decode_box_tree
+    from verify.report.data import decode_box_tree
 
     lo, hi = model.workspace
     tree = decode_box_tree(list(eps.tree), lo, hi)
@@ -379,9 +379,9 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True) -> ClaimOutcome:
     """Decide ``sup_{Z_w} |phi_u/u_scale - N| <= claimed`` from a certified ``eps`` (see the module
     docstring for the order of the attempts)."""
-    from .certificate import exact_str
-    from .check import CheckFailure
-    from .errorbound import certify_epsilon, search_error_counterexample
+    from verify.certificate import exact_str
+    from verify.check import CheckFailure
+    from verify.errorbound import certify_epsilon, search_error_counterexample
 
     t0 = time.perf_counter()
     c = _claim_value(claimed)
@@ -515,10 +515,10 @@ class LevelOutcome:
 
 def _level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, network_path: Path,
                     model: FlatModel) -> tuple[LevelOutcome, Gain]:
-    from .direct import ray_cast_limit
-    from .errors import VerifyError
-    from .gains import load_gain
-    from .pipeline import certify_model
+    from verify.direct import ray_cast_limit
+    from verify.errors import VerifyError
+    from verify.gains import load_gain
+    from verify.pipeline import certify_model
 
     t0 = time.perf_counter()
     gain = load_gain(model.folder, gain_name, model.A, model.B) if model.folder is not None else None
@@ -706,9 +706,9 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
     InputError, IllPosedError
         Bad files, inputs inconsistent with the model, phi_u undefined on the workspace, a bad claim.
     """
-    from .errorbound import certify_epsilon
-    from .milp.extremes import output_range
-    from .model import load_model
+    from verify.errorbound import certify_epsilon
+    from verify.milp.extremes import output_range
+    from verify.model import load_model
 
     if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
         raise InputError(f"--time-limit: expected a positive number of seconds, found {time_limit!r}")
@@ -751,7 +751,7 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         level, _ = _level_for_gain(model_arg, config, gain, Path(network_path), model)
         timings["level"] = time.perf_counter() - t
     lo_e, hi_e = model.workspace_exact
-    from .certificate import exact_str
+    from verify.certificate import exact_str
 
     return AuditResult(
         network_path=str(network_path), format=fmt, names_from=names_from, model=model.name, config=model.config,

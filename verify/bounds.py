@@ -40,9 +40,9 @@ from typing import Any, Literal, Protocol
 import numpy as np
 import scipy.sparse as sp
 
-from . import tolerances as tol
-from .errors import DimensionError, InputError
-from .network.core import ReluNetwork
+from verify import tolerances as tol
+from verify.errors import DimensionError, InputError
+from verify.network.core import ReluNetwork
 
 logger = logging.getLogger(__name__)
 
@@ -529,7 +529,7 @@ LPFactory = Callable[..., LPSolver]
 
 
 def _default_lp_factory(*args: Any, **kwargs: Any) -> LPSolver:
-    from .milp.highs import HighsLP
+    from verify.milp.highs import HighsLP
 
     return HighsLP(*args, **kwargs)
 
@@ -789,7 +789,7 @@ def _milp_tighten(
     pad: float,
 ) -> NeuronBounds:
     """Tighten each unstable neuron of layers >= 2 (and the output) by MILP over the previous layers."""
-    from .milp.extremes import neuron_extreme  # lazy: Pyomo only when asked for
+    from verify.milp.extremes import neuron_extreme  # lazy: Pyomo only when asked for
 
     lowers = [np.array(a) for a in b.lower]
     uppers = [np.array(a) for a in b.upper]

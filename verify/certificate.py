@@ -16,8 +16,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import __version__
-from .exact import exact_str
+from verify import __version__
+from verify.exact import exact_str
 
 FORMAT = "flatcert-certificate/2"
 
@@ -57,7 +57,7 @@ def matrix_str(M: Sequence[Sequence[Fraction]]) -> list[list[str]]:
 def write_certificate(cert: Mapping[str, Any], path: str | Path) -> None:
     """Write atomically, with sorted keys, so that equal inputs give byte-identical files
     (a temporary file beside the target, removed on any failure; see :mod:`verify.outpaths`)."""
-    from .outpaths import atomic_write_text
+    from verify.outpaths import atomic_write_text
 
     atomic_write_text(Path(path), json.dumps(cert, indent=1, sort_keys=True) + "\n")
 
@@ -159,8 +159,8 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """
     import hashlib
 
-    from .check import CheckFailure, check_certificate, read_certificate_bytes
-    from .errors import CertificateRejected, InputError
+    from verify.check import CheckFailure, check_certificate, read_certificate_bytes
+    from verify.errors import CertificateRejected, InputError
 
     p = Path(path)
     try:

@@ -21,8 +21,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import CertificateRejected, SolverError, VerifyError
-from .outpaths import check_output_file
+from verify.errors import CertificateRejected, SolverError, VerifyError
+from verify.outpaths import check_output_file
 
 EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 #: Exit code when stdout is closed before the output is written (``verify certify ... | head -1``):
@@ -88,7 +88,7 @@ class Progress:
 # subcommands
 # ----------------------------------------------------------------------------------------------
 def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
-    from .errors import InputError
+    from verify.errors import InputError
 
     if values is None:
         return None
@@ -102,9 +102,9 @@ def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
 
 
 def cmd_regions(args: argparse.Namespace) -> int:
-    from .errors import InputError
-    from .network import load_network
-    from .regions import enumerate_regions
+    from verify.errors import InputError
+    from verify.network import load_network
+    from verify.regions import enumerate_regions
 
     net = load_network(args.network, allow_pickle=args.allow_pickle)
     lo, hi = _floats(args.lower, "--lower"), _floats(args.upper, "--upper")
@@ -152,9 +152,9 @@ def cmd_regions(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .model import load_model
-    from .network import save_network
-    from .network.train import TrainSettings, train_network
+    from verify.model import load_model
+    from verify.network import save_network
+    from verify.network.train import TrainSettings, train_network
 
     model = load_model(args.model, config=args.config)
     out = check_output_file(model.network_path if args.out is None else args.out, option="--out")
@@ -172,7 +172,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     meta = dict(res.network.metadata)
     meta["model"] = model.name
     meta["config"] = model.config
-    from .network import ReluNetwork
+    from verify.network import ReluNetwork
 
     net = ReluNetwork(res.network.inputs, res.network.weights, res.network.biases, meta)
     save_network(net, out)
@@ -196,9 +196,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_level(args: argparse.Namespace) -> int:
-    from .errors import InputError
-    from .jsonio import read_json
-    from .level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
+    from verify.errors import InputError
+    from verify.jsonio import read_json
+    from verify.level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
 
     path = Path(args.problem)
     problem = LevelProblem.from_dict(read_json(path, what="problem file"), source=str(path))
@@ -208,7 +208,7 @@ def cmd_level(args: argparse.Namespace) -> int:
     for m in methods:
         if m == "scip":
             try:
-                from .milp.scip import level_scip, scip_available
+                from verify.milp.scip import level_scip, scip_available
             except ImportError as exc:  # pragma: no cover - depends on the install
                 raise InputError(f"--method scip: {exc}") from None
             if not scip_available():
@@ -255,8 +255,8 @@ GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the co
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .check import CheckFailure, check_file
-    from .errors import InputError
+    from verify.check import CheckFailure, check_file
+    from verify.errors import InputError
 
     t0 = time.perf_counter()
     try:
@@ -292,15 +292,15 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
-    from .certificate import write_certificate
-    from .errors import Verdict
-    from .pipeline import certify_model
+    from verify.certificate import write_certificate
+    from verify.errors import Verdict
+    from verify.pipeline import certify_model
 
     out = check_output_file(args.out, option="--out") if args.out is not None else None
     bar = Progress("certifying")
     if args.method == "direct":
-        from .direct_certificate import certify_direct_model
-        from .errors import InputError
+        from verify.direct_certificate import certify_direct_model
+        from verify.errors import InputError
 
         if args.network:
             raise InputError("--network: the direct method certifies phi_u itself and takes no network")
@@ -387,11 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--json", action="store_true")
     ce.set_defaults(func=cmd_certify)
 
-    from .control.cli import add_simulate_parser
+    from verify.control.cli import add_simulate_parser
 
     add_simulate_parser(sub)
 
-    from .report.cli import add_audit_parser, add_report_parser
+    from verify.report.cli import add_audit_parser, add_report_parser
 
     add_report_parser(sub)
     add_audit_parser(sub)

@@ -71,14 +71,14 @@ import scipy.linalg
 import scipy.optimize
 from flint import arb, ctx, fmpq
 
-from .errors import DimensionError, IllPosedError, InputError, SolverError, Verdict
-from .model import ExprDomainError, Interval, diff, eval_interval, eval_numpy
-from .model import interval as iv
-from .model.spec import FLAT_INPUT
+from verify.errors import DimensionError, IllPosedError, InputError, SolverError, Verdict
+from verify.model import ExprDomainError, Interval, diff, eval_interval, eval_numpy
+from verify.model import interval as iv
+from verify.model.spec import FLAT_INPUT
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .gains import Gain
-    from .model import FlatModel
+    from verify.gains import Gain
+    from verify.model import FlatModel
 
 logger = logging.getLogger(__name__)
 

@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from .certificate import assemble, exact_str, round_decimal
-from .errors import InputError, Verdict
-from .pipeline import CertifyOutcome, load_model_and_gain
+from verify.certificate import assemble, exact_str, round_decimal
+from verify.errors import InputError, Verdict
+from verify.pipeline import CertifyOutcome, load_model_and_gain
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +88,7 @@ def direct_proof(gain: Any, level: Fraction, tree: Sequence[int], leaf_kinds: Se
         An ``outside`` leaf whose tangent bound does not exceed ``level`` even with the exact
         minimiser (the tree does not prove this level).
     """
-    from .direct import _box_qp
+    from verify.direct import _box_qp
 
     P_f = np.asarray(gain.P, dtype=float)
     P_q = [[Fraction(x) for x in row] for row in gain.P_exact]
@@ -141,8 +141,8 @@ def certify_direct_model(
         reason) when nothing could be certified or the kernel rejects it. Never raises on a failed
         proof; raises :class:`verify.errors.VerifyError` on bad input.
     """
-    from .check import CheckFailure, check_certificate, load_exact
-    from .direct import direct_level
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.direct import direct_level
 
     timings: dict[str, float] = {}
     lines: list[str] = []

@@ -92,14 +92,14 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from flint import arb, ctx, fmpq
 
-from .exact import exact_str
-from .errors import DimensionError, DomainError, InputError, SolverError, Verdict
-from .model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
-from .model.spec import exact_number
-from .network.core import ReluNetwork
+from verify.exact import exact_str
+from verify.errors import DimensionError, DomainError, InputError, SolverError, Verdict
+from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
+from verify.model.spec import exact_number
+from verify.network.core import ReluNetwork
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .model.model import FlatModel
+    from verify.model.model import FlatModel
 
 logger = logging.getLogger(__name__)
 
@@ -435,7 +435,7 @@ def _check_pair(model: FlatModel, net: ReluNetwork) -> None:
 
 
 def _check_defined(model: FlatModel, lo: Sequence[Fraction], hi: Sequence[Fraction]) -> None:
-    from .model.domain import check_defined_on
+    from verify.model.domain import check_defined_on
 
     try:
         check_defined_on(model, lo, hi)
@@ -1392,7 +1392,7 @@ class _Estimator:
     :math:`|t(m) - c_0| + \sum_i \sup_B |\partial_i t - a_i| r_i`)."""
 
     def __init__(self, model: FlatModel) -> None:
-        from .model import diff
+        from verify.model import diff
 
         self.model = model
         names = model.network_inputs
@@ -1402,7 +1402,7 @@ class _Estimator:
 
     def at(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float, float, np.ndarray]:
         """(m, c0, a, rho_minus, rho_plus, split scores) for the box ``[lo, hi]`` (floats, exact)."""
-        from .model import eval_interval
+        from verify.model import eval_interval
 
         model, d = self.model, self.d
         m = (lo + hi) / 2
@@ -1498,8 +1498,8 @@ def search_error_counterexample(
         ``'verified'`` only when every box was closed by a bound (interval, LP or an optimal MILP)
         at most the claim minus the margins ``MILP_MARGIN_ABS``, ``MILP_MARGIN_REL``.
     """
-    from .bounds import interval_bounds, lp_tightened_bounds
-    from .milp import network_extreme
+    from verify.bounds import interval_bounds, lp_tightened_bounds
+    from verify.milp import network_extreme
 
     t0 = time.perf_counter()
     _check_pair(model, net)

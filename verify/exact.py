@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from .model.expr import exact_string
+from verify.model.expr import exact_string
 
 
 def exact_str(x: Fraction | int | str) -> str:

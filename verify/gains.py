@@ -53,9 +53,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from . import tolerances as tol
-from .errors import DimensionError, IllPosedError, InputError, SolverError, check_shape
-from .limits import check_decimal_exponent, check_number_text
+from verify import tolerances as tol
+from verify.errors import DimensionError, IllPosedError, InputError, SolverError, check_shape
+from verify.limits import check_decimal_exponent, check_number_text
 
 __all__ = [
     "GAIN_KINDS",
@@ -354,7 +354,7 @@ def brunovsky(n: int) -> tuple[np.ndarray, np.ndarray]:
     """The chain of ``n`` integrators: ``A`` with ones on the superdiagonal, ``B = e_n`` (n x 1)."""
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
         raise InputError(f"n: expected a positive integer, found {n!r}")
-    from .model import brunovsky as chain
+    from verify.model import brunovsky as chain
 
     A, B = chain(int(n))
     return np.array(A), np.array(B)  # writable copies, as before
@@ -1247,7 +1247,7 @@ def gain_from_spec(spec: Mapping[str, Any], name: str, A: Any, B: Any) -> Gain:
 
 
 def _read_gains_file(folder: Path | str) -> tuple[Path, str | None, dict[str, Any]]:
-    from .model.spec import read_toml
+    from verify.model.spec import read_toml
 
     path = Path(folder) / "gains.toml"
     if not path.exists():

@@ -77,11 +77,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .bounds import NeuronBounds, interval_bounds, lp_tightened_bounds
-from .errors import InputError
-from .level import LevelProblem
-from .network import ReluNetwork
-from .tolerances import BIGM_PAD
+from verify.bounds import NeuronBounds, interval_bounds, lp_tightened_bounds
+from verify.errors import InputError
+from verify.level import LevelProblem
+from verify.network import ReluNetwork
+from verify.tolerances import BIGM_PAD
 
 log = logging.getLogger(__name__)
 
@@ -413,7 +413,7 @@ class _SignModel:
     def __init__(self, problem: LevelProblem, bounds: NeuronBounds, ell: _Ellipsoid, sign: int) -> None:
         import pyomo.environ as pyo
 
-        from .milp.encoding import add_network_block
+        from verify.milp.encoding import add_network_block
 
         n, T = problem.n, problem.T
         box = np.array([ell.support(e) for e in np.eye(n)]) * (1.0 + CUT_SLACK)
@@ -439,7 +439,7 @@ class _SignModel:
         self.n_cuts += len(cuts)
 
     def solve(self, time_limit: float | None) -> Any:
-        from .milp.highs import solve_model
+        from verify.milp.highs import solve_model
 
         return solve_model(self.model, point_vars=[self.model.z[i] for i in range(self.n)], time_limit=time_limit)
 

@@ -44,11 +44,11 @@ import numpy as np
 import scipy.integrate
 import scipy.linalg
 
-from .errors import DimensionError, DomainError, IllPosedError, InputError, SolverError
+from verify.errors import DimensionError, DomainError, IllPosedError, InputError, SolverError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .gains import Gain
-    from .model import FlatModel
+    from verify.gains import Gain
+    from verify.model import FlatModel
 
 logger = logging.getLogger(__name__)
 

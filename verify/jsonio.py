@@ -27,8 +27,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
-from .limits import MAX_DIGITS, MAX_FILE_BYTES, MAX_JSON_DEPTH, check_number_text
+from verify.errors import InputError
+from verify.limits import MAX_DIGITS, MAX_FILE_BYTES, MAX_JSON_DEPTH, check_number_text
 
 __all__ = ["check_input_file", "read_text", "read_json", "parse_json", "json_depth"]
 

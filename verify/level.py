@@ -37,9 +37,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import DimensionError, IllPosedError, InputError, SolverError, VerifyError, check_shape
-from .network import ReluNetwork
-from .tolerances import BIGM_PAD
+from verify.errors import DimensionError, IllPosedError, InputError, SolverError, VerifyError, check_shape
+from verify.network import ReluNetwork
+from verify.tolerances import BIGM_PAD
 
 log = logging.getLogger(__name__)
 
@@ -217,7 +217,7 @@ def _number(value: Any, where: str) -> float:
     """One finite double from a JSON number, a decimal string or a ``"p/q"`` ratio."""
     from fractions import Fraction
 
-    from .limits import check_number_text
+    from verify.limits import check_number_text
 
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise InputError(f"{where}: expected a number, found {_kind(value)}")
@@ -279,7 +279,7 @@ def decay_status(problem: LevelProblem) -> dict[str, Any]:
     """
     from fractions import Fraction
 
-    from .gains import Gain, decay_rate, validate_gain
+    from verify.gains import Gain, decay_rate, validate_gain
 
     kappa = Fraction(repr(problem.kappa))
     if kappa <= 0:
@@ -384,8 +384,8 @@ def _halfspace_lb(a: np.ndarray, b: float, Pinv: np.ndarray) -> float:
 
 def level_qp(problem: LevelProblem, *, regions: Sequence[Any] | None = None) -> LevelResult:
     """The level by per-region QPs over the enumerated activation regions (eq:manyQPs)."""
-    from .milp.qp import solve_qp
-    from .regions import enumerate_regions
+    from verify.milp.qp import solve_qp
+    from verify.regions import enumerate_regions
 
     t0 = time.perf_counter()
     _check_origin(problem)
@@ -447,7 +447,7 @@ def _finish(problem: LevelProblem, val: float, z: np.ndarray, active: Mapping[st
 # ----------------------------------------------------------------------------------------------
 def _layer_bounds(problem: LevelProblem, cap: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """Pre-activation bounds of every hidden layer over box ∩ {z'Pz <= cap}, padded outward."""
-    from .bounds import interval_bounds
+    from verify.bounds import interval_bounds
 
     net, T = problem.network, problem.T
     base = interval_bounds(net, problem.lower, problem.upper)
@@ -518,7 +518,7 @@ def level_miqp(problem: LevelProblem, *, time_limit: float | None = None, node_l
     The initial incumbent is the better of the closed-form workspace faces and a ray-cast violating
     point (:func:`_ray_incumbent`); every optimum lies in the ellipsoid of the incumbent, which
     tightens the big-M bounds and fixes many neurons before branching."""
-    from .milp.qp import QPModel
+    from verify.milp.qp import QPModel
 
     t0 = time.perf_counter()
     _check_origin(problem)

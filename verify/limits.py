@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 
-from .errors import InputError
+from verify.errors import InputError
 
 __all__ = [
     "MAX_FILE_BYTES", "MAX_JSON_DEPTH", "MAX_DIGITS", "MAX_EXPONENT", "MAX_MAGNITUDE", "MAX_EXPR_CHARS",

@@ -15,7 +15,7 @@ import secrets
 import stat
 from pathlib import Path
 
-from .errors import InputError
+from verify.errors import InputError
 
 __all__ = ["check_output_file", "check_output_dir", "atomic_write_text", "temp_path"]
 

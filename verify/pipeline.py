@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, point_str, round_decimal
-from .errors import InputError, SolverError, Verdict
+from verify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, point_str, round_decimal
+from verify.errors import InputError, SolverError, Verdict
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +44,8 @@ class CertifyOutcome:
 
 def load_model_and_gain(model_name: str, *, config: str | None, gain_name: str | None) -> tuple[Any, Any]:
     """The model (with its configuration) and its gain preset, validated exactly."""
-    from .gains import load_gain, validate_gain
-    from .model import load_model
+    from verify.gains import load_gain, validate_gain
+    from verify.model import load_model
 
     model = load_model(model_name, config=config)
     if model.folder is None:
@@ -67,12 +67,12 @@ def certify_model(
 ) -> CertifyOutcome:
     """Run the pipeline; never raises on a failed proof (the status says so), raises
     :class:`verify.errors.VerifyError` on bad input."""
-    from .check import CheckFailure, check_certificate, load_exact
-    from .errorbound import certify_epsilon, search_error_counterexample
-    from .inclusion import search_inclusion_counterexample
-    from .level import LevelProblem, level_miqp, level_qp
-    from .network import load_network
-    from .proof import ProofError, build_inclusion_tree
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.errorbound import certify_epsilon, search_error_counterexample
+    from verify.inclusion import search_inclusion_counterexample
+    from verify.level import LevelProblem, level_miqp, level_qp
+    from verify.network import load_network
+    from verify.proof import ProofError, build_inclusion_tree
 
     timings: dict[str, float] = {}
     lines: list[str] = []

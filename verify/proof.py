@@ -30,8 +30,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .errors import SolverError
-from .level import LevelProblem
+from verify.errors import SolverError
+from verify.level import LevelProblem
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +71,7 @@ def _pre_affine(problem: LevelProblem, fixed: dict[tuple[int, int], bool], k: in
 
 def _farkas(M: np.ndarray, m: np.ndarray) -> np.ndarray | None:
     """y >= 0, sum y = 1, M'y = 0 minimising m'y (negative for an empty {Mz <= m})."""
-    from .milp.qp import solve_qp
+    from verify.milp.qp import solve_qp
 
     R, n = M.shape
     Aeq = np.vstack([M.T, np.ones((1, R))])
@@ -92,7 +92,7 @@ def _certify_piece(M: np.ndarray, m: np.ndarray, problem: LevelProblem, level: f
     """('closed', y, bound, None), or ('open', None, value, argmin) when min z'Pz on the piece is
     below the level with margin, or ('tight', y, bound, argmin) when it is closed but too close to
     certify robustly."""
-    from .milp.qp import solve_qp
+    from verify.milp.qp import solve_qp
 
     res = solve_qp(M, np.full(len(m), -np.inf), m, Q=2 * problem.P)
     if res.status == "infeasible":

@@ -13,7 +13,7 @@ Each controller has ``reset(x0)`` (raises :class:`NotApplicableError` when it do
 optional ``control`` extra).
 """
 
-from .base import (
+from verify.control.base import (
     CertificateData,
     Controller,
     FastModel,
@@ -21,19 +21,19 @@ from .base import (
     default_certificate_path,
     read_certificate,
 )
-from .clf import CLFController
-from .constants import CONTROLLERS
-from .erg import ERG
-from .simulate import CASES, SimulationResult, build_controller, run, simulate
+from verify.control.clf import CLFController
+from verify.control.constants import CONTROLLERS
+from verify.control.erg import ERG
+from verify.control.simulate import CASES, SimulationResult, build_controller, run, simulate
 
 
 def __getattr__(name: str) -> object:  # the MPCs import casadi: load them on first use
     if name == "FMPC":
-        from .fmpc import FMPC
+        from verify.control.fmpc import FMPC
 
         return FMPC
     if name == "QMPC":
-        from .qmpc import QMPC
+        from verify.control.qmpc import QMPC
 
         return QMPC
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from ..model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
+from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
 
 __all__ = ["CodeWriter", "compile_function", "to_casadi"]
 

@@ -27,10 +27,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..errors import DimensionError, DomainError, InputError, VerifyError
-from ..model import FlatModel
-from ..model.spec import FLAT_INPUT
-from ._compile import CodeWriter, compile_function
+from verify.errors import DimensionError, DomainError, InputError, VerifyError
+from verify.model import FlatModel
+from verify.model.spec import FLAT_INPUT
+from verify.control._compile import CodeWriter, compile_function
 
 __all__ = [
     "PROOFS_DIR",
@@ -269,7 +269,7 @@ class CertificateData:
 
         Raises :class:`~verify.errors.InputError` (unreadable or malformed file: exit 2) or
         :class:`~verify.errors.CertificateRejected` (a link fails: exit 1; names the file and link)."""
-        from ..certificate import load_checked
+        from verify.certificate import load_checked
 
         p = Path(path)
         data, verdict = load_checked(p)
@@ -336,8 +336,8 @@ def _check_text(text: str, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
     Memoised per sha256 of the text (the kernel is deterministic)."""
     import hashlib
 
-    from ..check import CheckFailure, check_certificate, load_exact
-    from ..errors import CertificateRejected
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.errors import CertificateRejected
 
     key = hashlib.sha256(text.encode("utf-8")).hexdigest()
     hit = _CHECKED_TEXT.get(key)

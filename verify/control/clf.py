@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DomainError, InputError
-from ..model import FlatModel
-from ..model.spec import FLAT_INPUT
-from ._compile import CodeWriter, compile_function
-from .base import (
+from verify.errors import DomainError, InputError
+from verify.model import FlatModel
+from verify.model.spec import FLAT_INPUT
+from verify.control._compile import CodeWriter, compile_function
+from verify.control.base import (
     CertificateData,
     FastModel,
     NotApplicableError,

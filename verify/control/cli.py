@@ -52,7 +52,7 @@ def _positive_int(text: str) -> int:
 
 def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
     """Add the ``simulate`` subparser to ``sub`` (an argparse subparsers object)."""
-    from .constants import CONTROLLERS, DEFAULT_DT, DEFAULT_MPC_STEP, DEFAULT_T_FINAL
+    from verify.control.constants import CONTROLLERS, DEFAULT_DT, DEFAULT_MPC_STEP, DEFAULT_T_FINAL
 
     s = sub.add_parser(
         "simulate", help="closed-loop simulation on the true nonlinear plant, with controller timing",
@@ -103,12 +103,12 @@ def _finite(obj: Any) -> Any:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run ``verify simulate``; returns the exit code."""
-    from ..cli import Progress
-    from ..errors import InputError
-    from ..model import load_model
-    from .base import NotApplicableError
-    from .constants import DEFAULT_T_FINAL
-    from .simulate import run
+    from verify.cli import Progress
+    from verify.errors import InputError
+    from verify.model import load_model
+    from verify.control.base import NotApplicableError
+    from verify.control.constants import DEFAULT_T_FINAL
+    from verify.control.simulate import run
 
     if args.case is None and args.x0 is None:
         raise InputError("simulate: give --case 1|2 or --x0")
@@ -159,8 +159,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def main(argv: Any = None) -> int:
     """Stand-alone entry (``python -m verify.control.cli MODEL ...``), with the exit-code mapping of
     :func:`verify.cli.main`; used by the tests until ``simulate`` is wired into :mod:`verify.cli`."""
-    from ..cli import _Parser
-    from ..errors import CertificateRejected, SolverError, VerifyError
+    from verify.cli import _Parser
+    from verify.errors import CertificateRejected, SolverError, VerifyError
 
     p = _Parser(prog="verify")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)

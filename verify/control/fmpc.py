@@ -38,12 +38,12 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..errors import DomainError, InputError
-from ..model import FlatModel
-from ..model.spec import FLAT_INPUT
-from ._compile import to_casadi
-from ._ocp import IpoptOCP
-from .base import CertificateData, FastModel
+from verify.errors import DomainError, InputError
+from verify.model import FlatModel
+from verify.model.spec import FLAT_INPUT
+from verify.control._compile import to_casadi
+from verify.control._ocp import IpoptOCP
+from verify.control.base import CertificateData, FastModel
 
 __all__ = ["FMPC", "TERMINAL_MARGIN", "U_MARGIN", "exact_discretisation"]
 

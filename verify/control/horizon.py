@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .base import NotApplicableError
+from verify.control.base import NotApplicableError
 
 __all__ = ["HORIZON_MARGIN", "HORIZON_MARGIN_MIN", "HorizonSearch", "shortest_feasible_horizon", "with_margin"]
 

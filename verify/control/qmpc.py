@@ -36,11 +36,11 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..errors import IllPosedError, InputError
-from ..model import FlatModel
-from ._compile import to_casadi
-from ._ocp import IpoptOCP
-from .fmpc import TERMINAL_MARGIN, U_MARGIN
+from verify.errors import IllPosedError, InputError
+from verify.model import FlatModel
+from verify.control._compile import to_casadi
+from verify.control._ocp import IpoptOCP
+from verify.control.fmpc import TERMINAL_MARGIN, U_MARGIN
 
 __all__ = ["ALPHA_BACKOFF", "KAPPA_FRACTION", "QMPC", "RAY_COUNT", "TerminalIngredients", "terminal_ingredients"]
 

@@ -17,7 +17,7 @@ the slowest: its reference moves only as fast as the margin allows).
 
 from __future__ import annotations
 
-from .constants import CONTROLLERS, DEFAULT_DT, DEFAULT_MPC_STEP, DEFAULT_T_FINAL
+from verify.control.constants import CONTROLLERS, DEFAULT_DT, DEFAULT_MPC_STEP, DEFAULT_T_FINAL
 
 import gc
 import math
@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DomainError, InputError
-from .base import Controller, FastModel
+from verify.errors import DomainError, InputError
+from verify.control.base import Controller, FastModel
 
 __all__ = [
     "CASES", "CONTROLLERS", "DEFAULT_DT", "DEFAULT_MPC_STEP", "DEFAULT_T_FINAL", "PLANT_ATOL", "PLANT_RTOL",
@@ -241,12 +241,12 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
     """
     from pathlib import Path
 
-    from .base import (
+    from verify.control.base import (
         CertificateData,
         NotApplicableError,
         default_certificate_path,
     )
-    from .horizon import search_for
+    from verify.control.horizon import search_for
 
     if controller not in CONTROLLERS:
         raise InputError(f"--controller: expected one of {', '.join(CONTROLLERS)}, found {controller!r}")
@@ -269,8 +269,8 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         cert.require_model(model)
         setup["certificate"] = cert.summary()
     if controller == "clf":
-        from ..gains import load_gain
-        from .clf import CLFController
+        from verify.gains import load_gain
+        from verify.control.clf import CLFController
 
         assert cert is not None
         if model.folder is None:
@@ -278,12 +278,12 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         Kd = load_gain(model.folder, "lqr", model.A, model.B).K
         return CLFController(model, cert, K_desired=Kd), setup
     if controller == "erg":
-        from .erg import ERG
+        from verify.control.erg import ERG
 
         assert cert is not None
         return ERG(model, cert, dt=dt), setup
     if controller == "fmpc":
-        from .fmpc import FMPC
+        from verify.control.fmpc import FMPC
 
         assert cert is not None
         cert.require_verified("FMPC (terminal set)")
@@ -291,7 +291,7 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         def make(N: int) -> Any:
             return FMPC(model, cert, horizon=N, step=step, dt=dt)
     else:
-        from .qmpc import QMPC, terminal_ingredients
+        from verify.control.qmpc import QMPC, terminal_ingredients
 
         term = terminal_ingredients(model)
 
@@ -317,7 +317,7 @@ def run(model: Any, controller: str, *, case: int | None = None, x0: Sequence[fl
     """
     import dataclasses
 
-    from ..model import FlatModel, load_model
+    from verify.model import FlatModel, load_model
 
     m = model if isinstance(model, FlatModel) else load_model(str(model))
     if x0 is None:

@@ -46,9 +46,9 @@ from typing import Any, Literal
 import numpy as np
 import pyomo.environ as pyo
 
-from ..bounds import NeuronBounds
-from ..errors import DimensionError, InputError
-from ..network.core import ReluNetwork
+from verify.bounds import NeuronBounds
+from verify.errors import DimensionError, InputError
+from verify.network.core import ReluNetwork
 
 logger = logging.getLogger(__name__)
 

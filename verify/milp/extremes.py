@@ -25,12 +25,12 @@ from typing import Any, Literal
 import numpy as np
 import pyomo.environ as pyo
 
-from .. import tolerances as tol
-from ..bounds import NeuronBounds, check_box, interval_bounds, lp_tightened_bounds
-from ..errors import InputError
-from ..network.core import ReluNetwork
-from .encoding import add_network_block, add_partial_block
-from .highs import SolveResult, solve_model
+from verify import tolerances as tol
+from verify.bounds import NeuronBounds, check_box, interval_bounds, lp_tightened_bounds
+from verify.errors import InputError
+from verify.network.core import ReluNetwork
+from verify.milp.encoding import add_network_block, add_partial_block
+from verify.milp.highs import SolveResult, solve_model
 
 logger = logging.getLogger(__name__)
 
@@ -211,7 +211,7 @@ def best_sample(
 
     The value is ``net.forward`` at a point of the box (a witness), whatever the LP accuracy.
     """
-    from .highs import HighsLP
+    from verify.milp.highs import HighsLP
 
     d = lo.size
     rng = np.random.default_rng(seed)

@@ -30,8 +30,8 @@ from typing import Any, Literal
 import numpy as np
 import scipy.sparse as sp
 
-from .. import tolerances as tol
-from ..errors import DimensionError, InputError
+from verify import tolerances as tol
+from verify.errors import DimensionError, InputError
 
 logger = logging.getLogger(__name__)
 

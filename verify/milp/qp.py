@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 
 import numpy as np
 
-from ..tolerances import LP_FEASIBILITY_TOL
+from verify.tolerances import LP_FEASIBILITY_TOL
 
 try:  # highspy is a core dependency; the import is here so the error names it
     import highspy

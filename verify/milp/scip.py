@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, SolverError
-from ..level import LevelProblem, LevelResult, _best_face, _check_origin, _finish
+from verify.errors import InputError, SolverError
+from verify.level import LevelProblem, LevelResult, _best_face, _check_origin, _finish
 
 logger = logging.getLogger(__name__)
 
@@ -94,7 +94,7 @@ def _solve_sign(problem: LevelProblem, sgn: float, half: np.ndarray | None, boun
     import pyomo.environ as pyo
     from pyomo.contrib.solver.common.results import TerminationCondition as TC
 
-    from .encoding import add_network_block
+    from verify.milp.encoding import add_network_block
 
     n, T, P = problem.n, problem.T, problem.P / scale
     m = pyo.ConcreteModel()
@@ -151,7 +151,7 @@ def level_scip(problem: LevelProblem, *, time_limit: float | None = None) -> Lev
     SolverError
         A solve ended other than optimal or proven infeasible.
     """
-    from ..bounds import interval_bounds
+    from verify.bounds import interval_bounds
 
     _solver()  # fail early, with the install hint, when SCIP is missing
     if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))

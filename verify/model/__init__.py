@@ -7,11 +7,11 @@ Modules: :mod:`~verify.model.expr` (grammar, tree, printing, differentiation),
 (:class:`FlatModel`, :func:`load_model`).
 """
 
-from .domain import check_defined_on, check_expr_defined_on
-from .evaluate import ExprDomainError, eval_interval, eval_numpy, eval_torch
-from .expr import Expr, diff, free_vars, parse, substitute, to_string
-from .interval import Interval
-from .model import (
+from verify.model.domain import check_defined_on, check_expr_defined_on
+from verify.model.evaluate import ExprDomainError, eval_interval, eval_numpy, eval_torch
+from verify.model.expr import Expr, diff, free_vars, parse, substitute, to_string
+from verify.model.interval import Interval
+from verify.model.model import (
     FlatModel,
     brunovsky,
     flatness_residual,
@@ -19,7 +19,7 @@ from .model import (
     shipped_models,
     validate_model,
 )
-from .spec import ModelSpec, build_spec
+from verify.model.spec import ModelSpec, build_spec
 
 __all__ = [
     "Expr",

@@ -14,14 +14,14 @@ from collections.abc import Sequence
 from fractions import Fraction
 from typing import TYPE_CHECKING
 
-from ..errors import DimensionError, DomainError, InputError
-from .evaluate import ExprDomainError, eval_interval
-from .expr import Expr
-from .interval import Interval, Scalar
-from .spec import exact_number
+from verify.errors import DimensionError, DomainError, InputError
+from verify.model.evaluate import ExprDomainError, eval_interval
+from verify.model.expr import Expr
+from verify.model.interval import Interval, Scalar
+from verify.model.spec import exact_number
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .model import FlatModel
+    from verify.model.model import FlatModel
 
 logger = logging.getLogger(__name__)
 

@@ -21,10 +21,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from flint import ctx
 
-from ..errors import DomainError, InputError
-from . import interval as iv
-from .expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var, short
-from .interval import Interval
+from verify.errors import DomainError, InputError
+from verify.model import interval as iv
+from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var, short
+from verify.model.interval import Interval
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch

@@ -41,8 +41,8 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
-from ..errors import InputError
-from ..limits import (
+from verify.errors import InputError
+from verify.limits import (
     MAX_EXACT_BITS,
     MAX_EXPR_CHARS,
     MAX_EXPR_DEPTH,

@@ -28,12 +28,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from flint import arb
 
-from ..errors import DimensionError, DomainError, IllPosedError, InputError, check_shape
-from .domain import check_defined_on
-from .evaluate import ExprDomainError, eval_interval, eval_numpy, eval_torch
-from .expr import Expr, diff, div, num, parse, to_string
-from .interval import Interval, Scalar
-from .spec import FLAT_INPUT, ModelSpec, build_spec, read_toml
+from verify.errors import DimensionError, DomainError, IllPosedError, InputError, check_shape
+from verify.model.domain import check_defined_on
+from verify.model.evaluate import ExprDomainError, eval_interval, eval_numpy, eval_torch
+from verify.model.expr import Expr, diff, div, num, parse, to_string
+from verify.model.interval import Interval, Scalar
+from verify.model.spec import FLAT_INPUT, ModelSpec, build_spec, read_toml
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
@@ -457,7 +457,7 @@ def _check_equilibrium(model: FlatModel) -> None:
         xe = [eval_interval(e, zenv) for e in model.phi_x_exprs]
         xenv = dict(zip(model.state_names, xe))
         ue = Interval.point(model.u_e_exact)
-        from . import interval as iv
+        from verify.model import interval as iv
 
         for k, (fe, ge) in enumerate(zip(model.f_exprs, model.g_exprs)):
             r = iv.add(eval_interval(fe, xenv), iv.mul(eval_interval(ge, xenv), ue))

@@ -61,9 +61,9 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from ..errors import DimensionError, IllPosedError, InputError
-from ..limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
-from .expr import (
+from verify.errors import DimensionError, IllPosedError, InputError
+from verify.limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
+from verify.model.expr import (
     FUNCTIONS,
     Expr,
     ExactTooLargeError,
@@ -104,7 +104,7 @@ def read_toml(path: Path, source: str) -> dict[str, Any]:
     an unreadable or non-UTF-8 file (:func:`verify.jsonio.read_text`), invalid TOML, nesting so deep
     that the parser runs out of stack, or an integer beyond Python's digit limit.
     """
-    from ..jsonio import read_text
+    from verify.jsonio import read_text
 
     try:
         text = read_text(path, what="TOML file")

@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import DimensionError, InputError
+from verify.errors import DimensionError, InputError
 
 _INPUT_NAME = re.compile(r"^(z[1-9][0-9]*|v)$")
 

@@ -8,10 +8,10 @@ import json
 from pathlib import Path
 from typing import Sequence
 
-from ..errors import InputError
-from ..jsonio import check_input_file, read_json
-from ..outpaths import atomic_write_text
-from .core import ReluNetwork
+from verify.errors import InputError
+from verify.jsonio import check_input_file, read_json
+from verify.outpaths import atomic_write_text
+from verify.network.core import ReluNetwork
 
 
 def load_network(path: str | Path, *, inputs: Sequence[str] | None = None, allow_pickle: bool = False) -> ReluNetwork:
@@ -25,11 +25,11 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None, allow
     check_input_file(p, what="network file")
     suffix = p.suffix.lower()
     if suffix == ".onnx":
-        from .onnx_io import load_onnx
+        from verify.network.onnx_io import load_onnx
 
         return load_onnx(p, inputs=inputs)
     if suffix in (".pt", ".pth"):
-        from .torch_io import load_torch
+        from verify.network.torch_io import load_torch
 
         return load_torch(p, inputs=inputs, allow_pickle=allow_pickle)
     net = ReluNetwork.from_dict(read_json(p, what="network file"), source=str(p))

@@ -12,10 +12,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import InputError, VerifyError
-from ..jsonio import check_input_file
-from .core import ReluNetwork, build_network
-from .torch_io import _names
+from verify.errors import InputError, VerifyError
+from verify.jsonio import check_input_file
+from verify.network.core import ReluNetwork, build_network
+from verify.network.torch_io import _names
 
 
 def _onnx() -> Any:

@@ -10,9 +10,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import InputError, VerifyError
-from ..jsonio import check_input_file
-from .core import ReluNetwork, build_network
+from verify.errors import InputError, VerifyError
+from verify.jsonio import check_input_file
+from verify.network.core import ReluNetwork, build_network
 
 
 def _names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[str, ...]:

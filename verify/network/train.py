@@ -25,8 +25,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from .core import ReluNetwork
+from verify.errors import InputError
+from verify.network.core import ReluNetwork
 
 log = logging.getLogger(__name__)
 

@@ -58,9 +58,9 @@ covered by a neighbouring piece, computed exactly by splitting each facet by the
 constraints (facets shared by two pieces of the union are not boundary, METHOD.md).
 """
 
-from .enumerate import enumerate_regions
-from .polytope import BoundaryFacet, Polytope, Region
-from .union import (
+from verify.regions.enumerate import enumerate_regions
+from verify.regions.polytope import BoundaryFacet, Polytope, Region
+from verify.regions.union import (
     boundary_facets,
     flat_to_input_map,
     remove_redundant_rows,

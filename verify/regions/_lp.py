@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 
-from .. import tolerances
-from ..errors import SolverError
+from verify import tolerances
+from verify.errors import SolverError
 
 logger = logging.getLogger(__name__)
 

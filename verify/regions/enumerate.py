@@ -11,13 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import tolerances
-from ..errors import DimensionError, InputError
-from ..network.core import ReluNetwork
-from . import _cells
-from ._cells import Cell
-from ._lp import chebyshev_ball
-from .polytope import Polytope, Region
+from verify import tolerances
+from verify.errors import DimensionError, InputError
+from verify.network.core import ReluNetwork
+from verify.regions import _cells
+from verify.regions._cells import Cell
+from verify.regions._lp import chebyshev_ball
+from verify.regions.polytope import Polytope, Region
 
 logger = logging.getLogger(__name__)
 

@@ -10,20 +10,20 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .. import tolerances
-from ..errors import DimensionError, InputError, SolverError
-from ..network.core import ReluNetwork
-from . import _cells
-from ._cells import Cell
-from ._lp import chebyshev_ball, solve_lp
-from .enumerate import (
+from verify import tolerances
+from verify.errors import DimensionError, InputError, SolverError
+from verify.network.core import ReluNetwork
+from verify.regions import _cells
+from verify.regions._cells import Cell
+from verify.regions._lp import chebyshev_ball, solve_lp
+from verify.regions.enumerate import (
     _check_options,
     cell_polytope,
     check_box,
     enumerate_cells,
     full_dim_point,
 )
-from .polytope import BoundaryFacet, Polytope, Region
+from verify.regions.polytope import BoundaryFacet, Polytope, Region
 
 logger = logging.getLogger(__name__)
 

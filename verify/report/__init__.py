@@ -13,14 +13,14 @@ Modules: :mod:`~verify.report.data` (reading a certificate, decoding its box tre
 :mod:`~verify.report.cli` (the ``report`` and ``audit`` subcommands).
 """
 
-from .data import (
+from verify.report.data import (
     BoxTree,
     Subject,
     decode_box_tree,
     read_certificate,
     subject_from_certificate,
 )
-from .render import ReportResult, report_certificate, write_report
+from verify.report.render import ReportResult, report_certificate, write_report
 
 __all__ = [
     "BoxTree",

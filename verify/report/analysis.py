@@ -18,14 +18,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import VerifyError
-from .data import Subject
+from verify.errors import VerifyError
+from verify.report.data import Subject
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..audit import NetworkFacts
-    from ..direct import RayCastResult
-    from ..invariance import InvarianceReport
-    from ..regions import BoundaryFacet, Polytope, Region
+    from verify.audit import NetworkFacts
+    from verify.direct import RayCastResult
+    from verify.invariance import InvarianceReport
+    from verify.regions import BoundaryFacet, Polytope, Region
 
 logger = logging.getLogger(__name__)
 
@@ -113,8 +113,8 @@ def kernel_verdict(text: str, where: str = "certificate") -> dict[str, Any]:
     Raises :class:`~verify.errors.CertificateRejected` when a link fails (exit 1) and
     :class:`~verify.errors.InputError` when the text cannot be read as a certificate (exit 2): no
     report is ever written for a certificate the kernel rejects."""
-    from ..check import CheckFailure, check_certificate, load_exact
-    from ..errors import CertificateRejected, InputError
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.errors import CertificateRejected, InputError
 
     t0 = time.perf_counter()
     try:
@@ -130,8 +130,8 @@ def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, 
     """Integrate the nonlinear closed loop from ``count`` states on the boundary of X_K."""
     import scipy.integrate
 
-    from ..errors import SolverError
-    from ..invariance import V_x, mu_K, sample_ellipsoid
+    from verify.errors import SolverError
+    from verify.invariance import V_x, mu_K, sample_ellipsoid
 
     model, gain, level = subject.model, subject.gain, subject.level
     assert model is not None and gain is not None and level is not None
@@ -164,9 +164,9 @@ def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, 
 def multigains(subject: Subject, kappas: Sequence[float] = MULTIGAIN_KAPPAS) -> list[GainLevel]:
     """PI sets of LMI gains for several kappa (eq:LMIGainPara, max log det), each with its level by
     per-region QPs for the certificate's network and epsilon, plus the certificate's own gain."""
-    from ..gains import lmi_gain
-    from ..level import LevelProblem, level_qp
-    from .geometry import ellipsoid_volume
+    from verify.gains import lmi_gain
+    from verify.level import LevelProblem, level_qp
+    from verify.report.geometry import ellipsoid_volume
 
     gain, net = subject.gain, subject.network
     assert gain is not None and subject.epsilon is not None and net is not None
@@ -199,8 +199,8 @@ def load_simulations(path: Path) -> dict[str, Any]:
     """Read an optional simulations file: a list of ``verify simulate --json`` outputs (each with
     ``controller`` and ``case``), ``{"runs": [...]}``, or ``{"clf/1": {...}, ...}``. Returns
     ``{"runs": [...], "source": path}`` with each run's controller and case filled in."""
-    from ..errors import InputError
-    from ..jsonio import read_json
+    from verify.errors import InputError
+    from verify.jsonio import read_json
 
     data = read_json(path, what="simulations file")
     runs: list[dict[str, Any]] = []
@@ -237,10 +237,10 @@ def analyse(subject: Subject, *, kernel: Mapping[str, Any] | None = None,
     computation: see :func:`verify.report.render.write_report`), None for an audit without a
     certificate. ``ray``: a ray cast already computed for this model and gain (an audit's), reused
     instead of recomputed."""
-    from ..audit import network_facts
-    from ..direct import ray_cast_limit
-    from ..invariance import simulate_invariance
-    from ..regions import (
+    from verify.audit import network_facts
+    from verify.direct import ray_cast_limit
+    from verify.invariance import simulate_invariance
+    from verify.regions import (
         boundary_facets,
         enumerate_regions,
         flat_to_input_map,

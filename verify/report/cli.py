@@ -22,7 +22,7 @@ EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 
 
 def _emit(obj: dict[str, Any]) -> None:
-    from ..cli import _json_default
+    from verify.cli import _json_default
 
     sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
 
@@ -49,12 +49,12 @@ def add_report_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from ..outpaths import check_output_dir
-    from .render import report_certificate
+    from verify.outpaths import check_output_dir
+    from verify.report.render import report_certificate
 
     check_output_dir(args.out, option="--out")  # before any work: a path that cannot be written fails now
     if args.simulations is not None:
-        from ..jsonio import read_json
+        from verify.jsonio import read_json
 
         read_json(args.simulations, what="simulations file")  # strict: fails now, naming the file and field
     res = report_certificate(args.certificate, args.out, simulations=args.simulations)
@@ -109,8 +109,8 @@ def _audit_command(args: argparse.Namespace) -> str:
 
 
 def cmd_audit(args: argparse.Namespace) -> int:
-    from ..audit import audit_network
-    from ..outpaths import check_output_dir
+    from verify.audit import audit_network
+    from verify.outpaths import check_output_dir
 
     if args.report:
         check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
@@ -130,8 +130,8 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
 
 def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespace) -> str:
-    from .data import subject_from_audit, subject_from_certificate
-    from .render import display_path, write_report
+    from verify.report.data import subject_from_audit, subject_from_certificate
+    from verify.report.render import display_path, write_report
 
     out_dir = Path(args.report)
     files = {"audit.json": json.dumps(audit, indent=1) + "\n"}
@@ -155,6 +155,6 @@ def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespac
 # ----------------------------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> int:
     """``verify.cli.main`` (the one entry point, with its error handling and exit codes)."""
-    from ..cli import main as verify_main
+    from verify.cli import main as verify_main
 
     return verify_main(argv)

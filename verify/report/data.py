@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InputError
+from verify.errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..gains import Gain
-    from ..model import FlatModel
-    from ..network import ReluNetwork
+    from verify.gains import Gain
+    from verify.model import FlatModel
+    from verify.network import ReluNetwork
 
 
 def _ro(a: Any) -> np.ndarray:
@@ -227,7 +227,7 @@ def read_certificate(path: str | Path) -> dict[str, Any]:
     """Read a certificate file as plain JSON (numbers as floats/ints; strings kept), **unchecked**:
     for inspecting a file only. Anything that uses a certificate reads it with
     :func:`verify.certificate.load_checked` (the kernel first), as :func:`~verify.report.render.report_certificate` does."""
-    from ..jsonio import read_json
+    from verify.jsonio import read_json
 
     p = Path(path)
     data = read_json(p, what="certificate file")
@@ -250,9 +250,9 @@ def system_definition(cert: Mapping[str, Any]) -> dict[str, Any] | None:
 def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certificate",
                              path: str | None = None) -> Subject:
     """Read a certificate into a :class:`Subject` (raises :class:`InputError` naming the field)."""
-    from ..gains import Gain
-    from ..model import FlatModel
-    from ..network import ReluNetwork
+    from verify.gains import Gain
+    from verify.model import FlatModel
+    from verify.network import ReluNetwork
 
     direct = cert.get("method") == "direct"
     required = ("u_bar", "epsilon", "K", "P", "kappa", "level") + (("system",) if direct else ("network", "workspace"))
@@ -290,7 +290,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
         notes = tuple(str(s) for s in gobj.get("notes", ()) or ())
         objective = str(gobj.get("objective", ""))
         gkind = str(gobj.get("kind", gkind))
-    from ..gains import GAIN_KINDS
+    from verify.gains import GAIN_KINDS
 
     gain = Gain(name=gname, kind=gkind if gkind in GAIN_KINDS else "preset", K_exact=tuple(K),
                 P_exact=tuple(tuple(r) for r in P_exact),
@@ -338,7 +338,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
 def subject_from_audit(result: Any) -> Subject:
     """A :class:`Subject` for an audit without a certificate (no gain, no level): the model, the
     network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.AuditResult`)."""
-    from ..certificate import exact_str
+    from verify.certificate import exact_str
 
     model, net, eps = result.model_obj, result.network_obj, result.epsilon
     lo_e, hi_e = model.workspace_exact

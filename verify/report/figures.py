@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DomainError, InputError
-from . import geometry as geo
-from .analysis import Analysis, tightness
-from .data import Subject
+from verify.errors import DomainError, InputError
+from verify.report import geometry as geo
+from verify.report.analysis import Analysis, tightness
+from verify.report.data import Subject
 
 try:  # matplotlib is an optional dependency (extra "report")
     import matplotlib
@@ -546,7 +546,7 @@ def _along(subject: Subject, direction: np.ndarray,
            cs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """|phi_u(z, Kz)|/u_bar, (|N(Tz)| + eps)/(u_bar/u_scale) (None without a network) and 'inside the
     workspace' along z = sqrt(c) d."""
-    from ..regions import flat_to_input_map
+    from verify.regions import flat_to_input_map
 
     assert subject.gain is not None and subject.model is not None and subject.epsilon is not None
     model, net = subject.model, subject.network

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import Analysis, tightness
-from .data import Subject
+from verify.report.analysis import Analysis, tightness
+from verify.report.data import Subject
 
 CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 0 auto; max-width: 1200px;
@@ -242,7 +242,7 @@ def epsilon_section(subject: Subject, an: Analysis) -> str:
         ("splits per input", ", ".join(f"{nm}: {int(s)}" for nm, s in zip(names, tree.splits))),
         ("smallest leaf width per input", ", ".join(f"{nm}: {fmt(float(w), 4)}" for nm, w in zip(names, widths.min(axis=0)))),
     ]
-    from .figures import worst_leaf
+    from verify.report.figures import worst_leaf
 
     wl = worst_leaf(subject)
     if wl is not None:

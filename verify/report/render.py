@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
-from .analysis import Analysis, analyse, kernel_verdict, report_verdict
-from .data import Subject, subject_from_certificate
+from verify.errors import InputError
+from verify.report.analysis import Analysis, analyse, kernel_verdict, report_verdict
+from verify.report.data import Subject, subject_from_certificate
 
 logger = logging.getLogger(__name__)
 
@@ -126,8 +126,8 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
     ray
         A ray cast already computed for this model and gain (reused).
     """
-    from . import figures as figs
-    from . import html as H
+    from verify.report import figures as figs
+    from verify.report import html as H
 
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -215,7 +215,7 @@ def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
     on those bytes: :class:`~verify.errors.CertificateRejected` (exit 1) for a certificate the kernel
     rejects, :class:`~verify.errors.InputError` (exit 2) for one it cannot read; nothing is written
     in either case. An inconclusive certificate is reported as such."""
-    from ..certificate import load_checked
+    from verify.certificate import load_checked
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():  # the output path before any work
