@@ -1,9 +1,9 @@
 """Benchmark: the direct baseline (rigorous branch and bound on phi_u, no network) against ray casting.
 
 For a model and gain (default Quad1D with ``paper_clf``): the ray-cast limit (an upper estimate of
-the exact-constraint level), then :func:`verify.direct.direct_level` at each requested relative
+the exact-constraint level), then :func:`verify.direct.core.direct_level` at each requested relative
 tolerance: certified level (proven), refuted level (proven counterexample), ratio certified /
-ray-cast, boxes, leaves, seconds; and the replay of the tree (:func:`verify.direct.check_direct_tree`).
+ray-cast, boxes, leaves, seconds; and the replay of the tree (:func:`verify.direct.core.check_direct_tree`).
 
 Usage::
 
@@ -24,8 +24,8 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from verify.direct import check_direct_tree, direct_level, ray_cast_limit
-from verify.gains import load_gain
+from verify.direct.core import check_direct_tree, direct_level, ray_cast_limit
+from verify.gains.core import load_gain
 from verify.model import load_model
 
 

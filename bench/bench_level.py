@@ -17,7 +17,7 @@ Timed, with time.perf_counter after a warm-up (imports and one tiny solve of eac
 ``miqp``   the whole level_miqp call: bound tightening, big-M model, branch and bound.
 
 ``fallbk`` counts HiGHS QP solves that failed (cycling / solve error on the fresh retries too) and
-were re-solved by the Clarabel fallback in :mod:`verify.milp.qp`; it is counted by wrapping the
+were re-solved by the Clarabel fallback in :mod:`verify.solvers.qp`; it is counted by wrapping the
 fallback (the results are unchanged). ``rel.diff`` is |qp - miqp| / max(qp, miqp).
 The optional SCIP column solves the same big-M MIQP with SCIP (pyscipopt) when installed.
 
@@ -44,9 +44,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from verify.errors import SolverError
-from verify.gains import brunovsky
-from verify.level import LevelProblem, LevelResult, level_miqp, level_qp, workspace_faces
-from verify.milp import qp as qp_module
+from verify.gains.core import brunovsky
+from verify.level.core import LevelProblem, LevelResult, level_miqp, level_qp, workspace_faces
+from verify.solvers import qp as qp_module
 from verify.network import ReluNetwork
 from verify.regions import enumerate_regions
 
@@ -110,7 +110,7 @@ def make_problem(net: ReluNetwork, epsilon: float) -> LevelProblem:
 
 # ------------------------------------------------------------------------------------------------
 class FallbackCounter:
-    """Counts Clarabel fallbacks of :class:`verify.milp.qp.QPModel` (wraps, does not change them)."""
+    """Counts Clarabel fallbacks of :class:`verify.solvers.qp.QPModel` (wraps, does not change them)."""
 
     def __init__(self) -> None:
         self.count = 0
@@ -136,7 +136,7 @@ def scip_level(problem: LevelProblem, time_limit: float) -> tuple[float, float] 
         import pyscipopt
     except ImportError:
         return None
-    from verify.bounds import interval_bounds
+    from verify.bounds.core import interval_bounds
 
     t0 = time.perf_counter()
     net, T, P, beta = problem.network, problem.T, problem.P, problem.bound

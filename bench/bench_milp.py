@@ -1,7 +1,7 @@
 """Benchmark: exact MILP maximum of a ReLU net over [-1, 1]^4, ours against an OMLT-style baseline.
 
-Ours: LP-tightened neuron bounds (verify.bounds.lp_tightened_bounds), stable neurons without
-binaries, and the objective-aware reduction of the last hidden layer (verify.milp.encoding).
+Ours: LP-tightened neuron bounds (verify.bounds.core.lp_tightened_bounds), stable neurons without
+binaries, and the objective-aware reduction of the last hidden layer (verify.encoding.bigm).
 Baseline (built here, in the manner of OMLT's ReluBigMFormulation, not OMLT's code): interval
 bounds only, a binary for every hidden neuron. Both through the same HiGHS wrapper with
 mip_rel_gap = mip_abs_gap = 0.
@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pyomo.environ as pyo
 
-from verify.bounds import interval_bounds, lp_tightened_bounds
-from verify.milp.extremes import ExtremeResult, network_extreme
-from verify.milp.highs import SolveResult, solve_model
+from verify.bounds.core import interval_bounds, lp_tightened_bounds
+from verify.encoding.extremes import ExtremeResult, network_extreme
+from verify.solvers.highs import SolveResult, solve_model
 from verify.network import ReluNetwork
 
 NAMES = ("z1", "z2", "z3", "v")
@@ -75,7 +75,7 @@ def baseline_max(net: ReluNetwork, lo: np.ndarray, hi: np.ndarray, time_limit: f
 
 def ours_max(net: ReluNetwork, lo: np.ndarray, hi: np.ndarray, time_limit: float | None,
              split_budget: int = 16, cut: bool = True) -> tuple[ExtremeResult, int, float]:
-    """verify.milp.extremes.network_extreme with LP-tightened bounds (what output_range runs)."""
+    """verify.encoding.extremes.network_extreme with LP-tightened bounds (what output_range runs)."""
     t0 = time.perf_counter()
     b = lp_tightened_bounds(net, lo, hi, split_budget=split_budget)
     tb = time.perf_counter() - t0

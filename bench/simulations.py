@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from verify.cli import main
+from verify.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -22,7 +22,7 @@ from collections.abc import Iterator
 import numpy as np
 from scipy.optimize import linprog
 
-from verify import tolerances
+from verify.numeric import tolerances
 from verify.network import ReluNetwork
 
 

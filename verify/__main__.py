@@ -1,5 +1,5 @@
 """``python -m verify``."""
 
-from verify.cli import main
+from verify.cli.app import main
 
 raise SystemExit(main())

@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 
 from verify.check import CheckFailure, check_certificate, load_exact
-from verify.cli import main
-from verify.pipeline import certify_model
+from verify.cli.app import main
+from verify.certify.pipeline import certify_model
 
 
 def check(cert: dict[str, Any]) -> dict[str, Any]:
@@ -161,9 +161,9 @@ def test_shrunken_big_m_is_caught(monkeypatch: pytest.MonkeyPatch, network_bound
     overstates the level: the two methods disagree, and a certificate at that level fails."""
     import numpy as np
 
-    import verify.level as level_mod
-    from verify.gains import load_gain
-    from verify.level import LevelProblem, level_miqp, level_qp
+    import verify.level.core as level_mod
+    from verify.gains.core import load_gain
+    from verify.level.core import LevelProblem, level_miqp, level_qp
     from verify.model import load_model
     from verify.network import load_network
 

@@ -17,7 +17,7 @@ import pytest
 
 from verify.check import CheckFailure, check_certificate, check_file, load_exact
 from verify.check.kernel import check_error_bound
-from verify.cli import main
+from verify.cli.app import main
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "proofs" / "quad1d_paper.json"  # the small shipped certificate (56 + 6 leaves)

@@ -1,4 +1,4 @@
-"""``verify simulate`` (through :func:`verify.control.cli.main`, the parser the lead wires into verify.cli)."""
+"""``verify simulate`` (through :func:`verify.cli.simulate.main`, the parser the lead wires into verify.cli.app)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from contextlib import nullcontext
 
 import pytest
 
-from verify.control.cli import main
+from verify.cli.simulate import main
 
 from .conftest import PROOFS
 

@@ -30,8 +30,8 @@ def paper_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[ReportResult
 @pytest.fixture(scope="session")
 def aircraft_certificate(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A certificate of the aircraft model (2-D flat space), certified in-process."""
-    from verify.certificate import write_certificate
-    from verify.pipeline import certify_model
+    from verify.certify.certificate import write_certificate
+    from verify.certify.pipeline import certify_model
 
     outcome = certify_model("aircraft")
     path = tmp_path_factory.mktemp("aircraft") / "aircraft.json"

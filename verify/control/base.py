@@ -145,7 +145,7 @@ class CertificateData:
     first (a certificate the kernel rejects raises :class:`~verify.errors.CertificateRejected`, one
     that cannot be read as a certificate :class:`~verify.errors.InputError`):
 
-    - :meth:`load` (or :func:`read_certificate`) for a file, through :func:`verify.certificate.load_checked`
+    - :meth:`load` (or :func:`read_certificate`) for a file, through :func:`verify.certify.certificate.load_checked`
       (the kernel runs on exactly the bytes the numbers are then taken from; memoised per content);
     - :meth:`from_dict` for a certificate held in memory (the kernel runs on its JSON text).
 
@@ -269,7 +269,7 @@ class CertificateData:
 
         Raises :class:`~verify.errors.InputError` (unreadable or malformed file: exit 2) or
         :class:`~verify.errors.CertificateRejected` (a link fails: exit 1; names the file and link)."""
-        from verify.certificate import load_checked
+        from verify.certify.certificate import load_checked
 
         p = Path(path)
         data, verdict = load_checked(p)

@@ -62,7 +62,7 @@ class CLFController:
         A verified certificate: ``P``, ``K``, ``kappa`` and the level c of X_K.
     K_desired
         Gain of the desired input u_d = phi_u(z, K_desired z) (the paper's K_lqr; e.g. from
-        ``verify.gains.load_gain(model.folder, "lqr", A, B).K``).
+        ``verify.gains.core.load_gain(model.folder, "lqr", A, B).K``).
     kappa
         Decay rate in the CLF constraint; default: the certificate's kappa.
     """

@@ -269,7 +269,7 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         cert.require_model(model)
         setup["certificate"] = cert.summary()
     if controller == "clf":
-        from verify.gains import load_gain
+        from verify.gains.core import load_gain
         from verify.control.clf import CLFController
 
         assert cert is not None

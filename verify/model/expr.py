@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from verify.errors import InputError
-from verify.limits import (
+from verify.numeric.limits import (
     MAX_EXACT_BITS,
     MAX_EXPR_CHARS,
     MAX_EXPR_DEPTH,
@@ -442,8 +442,8 @@ def tree_measures(e: Expr, *, cap: int = MAX_EXPR_NODES) -> tuple[int, int, int]
 
 def check_limits(e: Expr, where: str) -> None:
     """Raise :class:`InputError` naming ``where`` if ``e`` (with its definitions inlined) exceeds
-    :data:`~verify.limits.MAX_EXPR_NODES`, :data:`~verify.limits.MAX_EXPR_DEPTH` or
-    :data:`~verify.limits.MAX_POWER` (definitions that square each other grow exponentially when
+    :data:`~verify.numeric.limits.MAX_EXPR_NODES`, :data:`~verify.numeric.limits.MAX_EXPR_DEPTH` or
+    :data:`~verify.numeric.limits.MAX_POWER` (definitions that square each other grow exponentially when
     inlined; each one alone is within the limits of :func:`parse`)."""
     nodes, depth, power = tree_measures(e)
     if nodes > MAX_EXPR_NODES:
@@ -725,7 +725,7 @@ class NotRationalError(InputError):
 
 
 class ExactTooLargeError(InputError):
-    """An exact intermediate value beyond :data:`~verify.limits.MAX_EXACT_BITS` (minutes of
+    """An exact intermediate value beyond :data:`~verify.numeric.limits.MAX_EXACT_BITS` (minutes of
     big-integer arithmetic otherwise)."""
 
 
@@ -744,7 +744,7 @@ def eval_exact(e: Expr, env: Mapping[str, Fraction] | None = None) -> Fraction:
 
     Raises :class:`NotRationalError` for a function call or a division by zero, and
     :class:`ExactTooLargeError` when a numerator or denominator would exceed
-    :data:`~verify.limits.MAX_EXACT_BITS` bits (checked before each power is computed)."""
+    :data:`~verify.numeric.limits.MAX_EXACT_BITS` bits (checked before each power is computed)."""
     env = env or {}
     if isinstance(e, Num):
         return e.value

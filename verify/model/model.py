@@ -561,7 +561,7 @@ def load_model(name_or_path: str | Path, *, config: str | None = None, check: bo
     extra: Mapping[str, Any] = {}
     gpath = folder / "gains.toml"
     if gpath.is_file():
-        # gains.toml belongs to the gains module (verify.gains), which validates its other keys
+        # gains.toml belongs to the gains module (verify.gains.core), which validates its other keys
         # (e.g. a default preset name); only its [gains.NAME] tables are exposed here.
         graw = read_toml(gpath, _label(gpath))
         g = graw.get("gains", {})

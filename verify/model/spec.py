@@ -43,7 +43,7 @@ Top-level keys:
 ``[gains.NAME]``              gain presets, kept verbatim (exposed as ``FlatModel.gain_presets``;
                               numbers arrive as ``int``/``Decimal``). A ``gains.toml`` beside
                               ``model.toml`` may hold more ``[gains.NAME]`` tables (its other keys
-                              belong to :mod:`verify.gains` and are not read here)
+                              belong to :mod:`verify.gains.core` and are not read here)
 ============================  ======================================================================
 
 The Brunovsky pair (A, B) of z' = Az + Bv is implied by n and not stored.
@@ -62,7 +62,7 @@ from pathlib import Path
 from typing import Any
 
 from verify.errors import DimensionError, IllPosedError, InputError
-from verify.limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
+from verify.numeric.limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
 from verify.model.expr import (
     FUNCTIONS,
     Expr,
@@ -101,10 +101,10 @@ def read_toml(path: Path, source: str) -> dict[str, Any]:
     """Read a TOML file with exact decimals (``parse_float=Decimal``).
 
     Every failure is one :class:`InputError` naming ``source``: a missing file, a directory, a pipe,
-    an unreadable or non-UTF-8 file (:func:`verify.jsonio.read_text`), invalid TOML, nesting so deep
+    an unreadable or non-UTF-8 file (:func:`verify.files.jsonio.read_text`), invalid TOML, nesting so deep
     that the parser runs out of stack, or an integer beyond Python's digit limit.
     """
-    from verify.jsonio import read_text
+    from verify.files.jsonio import read_text
 
     try:
         text = read_text(path, what="TOML file")
@@ -123,7 +123,7 @@ def read_toml(path: Path, source: str) -> dict[str, Any]:
 def exact_number(value: Any, where: str) -> Fraction:
     """An exact number from a decimal/ratio string, an int or a Decimal; never a binary float.
 
-    Within the limits of :mod:`verify.limits`: at most ``MAX_DIGITS`` digits, and ``|x| <= 1e300``
+    Within the limits of :mod:`verify.numeric.limits`: at most ``MAX_DIGITS`` digits, and ``|x| <= 1e300``
     (beyond, the double evaluators overflow)."""
     x = _exact_number(value, where)
     if abs(x) > MAX_MAGNITUDE:

@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Sequence
 
 from verify.errors import InputError
-from verify.jsonio import check_input_file, read_json
-from verify.outpaths import atomic_write_text
+from verify.files.jsonio import check_input_file, read_json
+from verify.files.outpaths import atomic_write_text
 from verify.network.core import ReluNetwork
 
 

@@ -11,7 +11,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from verify.errors import InputError, VerifyError
-from verify.jsonio import check_input_file
+from verify.files.jsonio import check_input_file
 from verify.network.core import ReluNetwork, build_network
 
 

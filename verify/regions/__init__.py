@@ -1,7 +1,7 @@
 r"""Activation regions of a ReLU network, the tightened union V~, Z_K and its boundary.
 
 Stage ``regions`` of the pipeline: ``network -> regions -> level``. Everything here is exact
-polyhedral geometry in floating point with named tolerances (:mod:`verify.tolerances`); LPs
+polyhedral geometry in floating point with named tolerances (:mod:`verify.numeric.tolerances`); LPs
 (HiGHS through highspy, read by status) are used only where a vertex test cannot decide.
 
 Enumeration (:func:`enumerate_regions`)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from verify import tolerances
+from verify.numeric import tolerances
 
 # Source codes of rows: >= 0 is a hidden neuron (global index, layer by layer).
 OUT_UPPER = -1_000_001  # network output <= bound

@@ -11,12 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from verify import tolerances
+from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError
 from verify.network.core import ReluNetwork
 from verify.regions import _cells
 from verify.regions._cells import Cell
-from verify.regions._lp import chebyshev_ball
+from verify.solvers.lp import chebyshev_ball
 from verify.regions.polytope import Polytope, Region
 
 logger = logging.getLogger(__name__)

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from verify import tolerances
+from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError
-from verify.regions._lp import chebyshev_ball
+from verify.solvers.lp import chebyshev_ball
 
 
 def _ro(a: Any, *, ndim: int, name: str) -> np.ndarray:

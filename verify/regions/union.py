@@ -10,12 +10,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from verify import tolerances
+from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError, SolverError
 from verify.network.core import ReluNetwork
 from verify.regions import _cells
 from verify.regions._cells import Cell
-from verify.regions._lp import chebyshev_ball, solve_lp
+from verify.solvers.lp import chebyshev_ball, solve_lp
 from verify.regions.enumerate import (
     _check_options,
     cell_polytope,

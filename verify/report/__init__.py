@@ -10,7 +10,7 @@ Modules: :mod:`~verify.report.data` (reading a certificate, decoding its box tre
 :mod:`~verify.report.analysis` (the computations, each skippable with a reason),
 :mod:`~verify.report.geometry` (clipping and slicing for drawing), :mod:`~verify.report.figures`,
 :mod:`~verify.report.html`, :mod:`~verify.report.render` (writing the directory) and
-:mod:`~verify.report.cli` (the ``report`` and ``audit`` subcommands).
+:mod:`~verify.cli.report` (the ``report`` and ``audit`` subcommands).
 """
 
 from verify.report.data import (

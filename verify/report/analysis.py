@@ -22,9 +22,9 @@ from verify.errors import VerifyError
 from verify.report.data import Subject
 
 if TYPE_CHECKING:  # pragma: no cover
-    from verify.audit import NetworkFacts
-    from verify.direct import RayCastResult
-    from verify.invariance import InvarianceReport
+    from verify.audit.core import NetworkFacts
+    from verify.direct.core import RayCastResult
+    from verify.level.invariance import InvarianceReport
     from verify.regions import BoundaryFacet, Polytope, Region
 
 logger = logging.getLogger(__name__)
@@ -131,7 +131,7 @@ def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, 
     import scipy.integrate
 
     from verify.errors import SolverError
-    from verify.invariance import V_x, mu_K, sample_ellipsoid
+    from verify.level.invariance import V_x, mu_K, sample_ellipsoid
 
     model, gain, level = subject.model, subject.gain, subject.level
     assert model is not None and gain is not None and level is not None
@@ -164,8 +164,8 @@ def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, 
 def multigains(subject: Subject, kappas: Sequence[float] = MULTIGAIN_KAPPAS) -> list[GainLevel]:
     """PI sets of LMI gains for several kappa (eq:LMIGainPara, max log det), each with its level by
     per-region QPs for the certificate's network and epsilon, plus the certificate's own gain."""
-    from verify.gains import lmi_gain
-    from verify.level import LevelProblem, level_qp
+    from verify.gains.core import lmi_gain
+    from verify.level.core import LevelProblem, level_qp
     from verify.report.geometry import ellipsoid_volume
 
     gain, net = subject.gain, subject.network
@@ -200,7 +200,7 @@ def load_simulations(path: Path) -> dict[str, Any]:
     ``controller`` and ``case``), ``{"runs": [...]}``, or ``{"clf/1": {...}, ...}``. Returns
     ``{"runs": [...], "source": path}`` with each run's controller and case filled in."""
     from verify.errors import InputError
-    from verify.jsonio import read_json
+    from verify.files.jsonio import read_json
 
     data = read_json(path, what="simulations file")
     runs: list[dict[str, Any]] = []
@@ -237,9 +237,9 @@ def analyse(subject: Subject, *, kernel: Mapping[str, Any] | None = None,
     computation: see :func:`verify.report.render.write_report`), None for an audit without a
     certificate. ``ray``: a ray cast already computed for this model and gain (an audit's), reused
     instead of recomputed."""
-    from verify.audit import network_facts
-    from verify.direct import ray_cast_limit
-    from verify.invariance import simulate_invariance
+    from verify.audit.core import network_facts
+    from verify.direct.core import ray_cast_limit
+    from verify.level.invariance import simulate_invariance
     from verify.regions import (
         boundary_facets,
         enumerate_regions,

@@ -20,7 +20,7 @@ import numpy as np
 from verify.errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from verify.gains import Gain
+    from verify.gains.core import Gain
     from verify.model import FlatModel
     from verify.network import ReluNetwork
 
@@ -226,8 +226,8 @@ class Subject:
 def read_certificate(path: str | Path) -> dict[str, Any]:
     """Read a certificate file as plain JSON (numbers as floats/ints; strings kept), **unchecked**:
     for inspecting a file only. Anything that uses a certificate reads it with
-    :func:`verify.certificate.load_checked` (the kernel first), as :func:`~verify.report.render.report_certificate` does."""
-    from verify.jsonio import read_json
+    :func:`verify.certify.certificate.load_checked` (the kernel first), as :func:`~verify.report.render.report_certificate` does."""
+    from verify.files.jsonio import read_json
 
     p = Path(path)
     data = read_json(p, what="certificate file")
@@ -250,7 +250,7 @@ def system_definition(cert: Mapping[str, Any]) -> dict[str, Any] | None:
 def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certificate",
                              path: str | None = None) -> Subject:
     """Read a certificate into a :class:`Subject` (raises :class:`InputError` naming the field)."""
-    from verify.gains import Gain
+    from verify.gains.core import Gain
     from verify.model import FlatModel
     from verify.network import ReluNetwork
 
@@ -290,7 +290,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
         notes = tuple(str(s) for s in gobj.get("notes", ()) or ())
         objective = str(gobj.get("objective", ""))
         gkind = str(gobj.get("kind", gkind))
-    from verify.gains import GAIN_KINDS
+    from verify.gains.core import GAIN_KINDS
 
     gain = Gain(name=gname, kind=gkind if gkind in GAIN_KINDS else "preset", K_exact=tuple(K),
                 P_exact=tuple(tuple(r) for r in P_exact),
@@ -337,8 +337,8 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
 
 def subject_from_audit(result: Any) -> Subject:
     """A :class:`Subject` for an audit without a certificate (no gain, no level): the model, the
-    network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.AuditResult`)."""
-    from verify.certificate import exact_str
+    network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.core.AuditResult`)."""
+    from verify.certify.certificate import exact_str
 
     model, net, eps = result.model_obj, result.network_obj, result.epsilon
     lo_e, hi_e = model.workspace_exact

@@ -109,7 +109,7 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
         The certificate's exact text, from which ``subject`` was read: the kernel runs on it first.
     verdict
         Instead of ``cert_text``: the kernel's verdict already obtained for the data ``subject`` was
-        read from (the second value of :func:`verify.certificate.load_checked`).
+        read from (the second value of :func:`verify.certify.certificate.load_checked`).
         A certificate subject needs one of the two (:class:`ValueError` otherwise); only an audit
         without a certificate has neither. The status shown is the kernel's, never the file's.
     simulations
@@ -144,7 +144,7 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
         kernel = report_verdict(verdict)
     elif "level" in subject.cert or subject.level is not None:
         raise ValueError(f"write_report: {subject.source}: a certificate is reported only with the kernel's "
-                         "verdict (give cert_text, or the verdict of verify.certificate.load_checked)")
+                         "verdict (give cert_text, or the verdict of verify.certify.certificate.load_checked)")
     if kernel is not None:
         subject = dataclasses.replace(subject, status=str(kernel["status"]))
     if analysis is not None:
@@ -211,11 +211,11 @@ def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
                        simulations: str | Path | None = None) -> ReportResult:
     """``verify report CERT --out DIR``: run the kernel on the certificate, then write its report.
 
-    The file is read once, by :func:`verify.certificate.load_checked`, which runs the trusted kernel
+    The file is read once, by :func:`verify.certify.certificate.load_checked`, which runs the trusted kernel
     on those bytes: :class:`~verify.errors.CertificateRejected` (exit 1) for a certificate the kernel
     rejects, :class:`~verify.errors.InputError` (exit 2) for one it cannot read; nothing is written
     in either case. An inconclusive certificate is reported as such."""
-    from verify.certificate import load_checked
+    from verify.certify.certificate import load_checked
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():  # the output path before any work

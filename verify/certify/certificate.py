@@ -1,0 +1,185 @@
+"""Assembling, writing and reading certificates (contracts section 3) with exact numbers.
+
+A certificate states exact objects: every number is written as a decimal string or a ``"p/q"``
+ratio (or a JSON number, which denotes the decimal it spells). The producer computes in doubles and
+leaves the margins that make the written claim true; :mod:`verify.check` re-validates it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal, localcontext
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from verify import __version__
+from verify.numeric.exact import exact_str
+
+FORMAT = "flatcert-certificate/2"
+
+#: Keys of :meth:`FlatModel.to_dict` that describe the model without being part of the claim;
+#: format 2 keeps them in ``summary.system`` (the kernel accepts nothing unchecked outside it).
+SYSTEM_INFORMATIONAL = ("description", "config", "network", "phi_u_expanded")
+#: Keys of a network object other than ``inputs``/``layers`` (training box, model, config, notes).
+NETWORK_CLAIM_KEYS = ("inputs", "layers")
+
+#: The certified level is the computed optimum times (1 - LEVEL_BACKOFF), rounded down: the room
+#: that lets floating-point multipliers prove it exactly. Larger is safer, smaller is tighter.
+LEVEL_BACKOFF = 1e-7
+#: level_upper witness: the optimum's point scaled by (1 + this) so that it violates exactly.
+UPPER_SCALE = 1e-9
+
+
+def round_decimal(x: float, digits: int, *, up: bool) -> str:
+    """``x`` rounded outward (up or down) to ``digits`` significant decimal digits, as a string;
+    the result is a bound of the exact binary value of ``x`` in the direction asked."""
+    if x == 0 or not math.isfinite(x):
+        return "0" if x == 0 else str(x)
+    d = Decimal(x)  # exact binary value
+    with localcontext() as ctx:
+        ctx.prec = digits
+        ctx.rounding = ROUND_CEILING if up else ROUND_FLOOR
+        r = +d
+    s = format(r, "f")
+    if "." in s:
+        s = s.rstrip("0").rstrip(".")
+    return s
+
+
+def matrix_str(M: Sequence[Sequence[Fraction]]) -> list[list[str]]:
+    return [[exact_str(v) for v in row] for row in M]
+
+
+def write_certificate(cert: Mapping[str, Any], path: str | Path) -> None:
+    """Write atomically, with sorted keys, so that equal inputs give byte-identical files
+    (a temporary file beside the target, removed on any failure; see :mod:`verify.files.outpaths`)."""
+    from verify.files.outpaths import atomic_write_text
+
+    atomic_write_text(Path(path), json.dumps(cert, indent=1, sort_keys=True) + "\n")
+
+
+def assemble(
+    *,
+    model: Any,
+    network: Any,
+    gain: Any,
+    workspace: tuple[Sequence[Fraction], Sequence[Fraction]],
+    epsilon: str,
+    epsilon_lower: Mapping[str, Any] | None,
+    level: str,
+    level_upper: Mapping[str, Any] | None,
+    status: str,
+    proof: Mapping[str, Any],
+    summary: Mapping[str, Any],
+    counterexample: Mapping[str, Any] | None = None,
+    reason: str | None = None,
+) -> dict[str, Any]:
+    """The certificate dictionary (contracts section 3) from the pieces computed by ``certify``."""
+    n = gain.n
+    A = [[1 if j == i + 1 else 0 for j in range(n)] for i in range(n)]
+    B = [[1 if i == n - 1 else 0] for i in range(n)]
+    net_full = network.to_dict()
+    net = {k: net_full[k] for k in NETWORK_CLAIM_KEYS if k in net_full}
+    net_info = {k: v for k, v in net_full.items() if k not in NETWORK_CLAIM_KEYS and k != "training"}
+    system = None if model is None else model.to_dict()
+    system_info = {} if system is None else {k: system.pop(k) for k in SYSTEM_INFORMATIONAL if k in system}
+    info: dict[str, Any] = dict(summary)
+    info["gain"] = {"name": gain.name, "kind": gain.kind, "objective": gain.objective, "notes": list(gain.notes)}
+    info["tools"] = {"flatcert": __version__}
+    if net_info:
+        info["network"] = net_info
+    if system_info:
+        info["system"] = system_info
+    cert: dict[str, Any] = {
+        "format": FORMAT,
+        "model": None if model is None else model.name,
+        "system": system,
+        "network": net,
+        "workspace": {"lower": [exact_str(v) for v in workspace[0]], "upper": [exact_str(v) for v in workspace[1]]},
+        "u_bar": exact_str(model.u_bar_exact) if model is not None else None,
+        "u_scale": exact_str(model.u_scale_exact) if model is not None else "1",
+        "epsilon": epsilon,
+        "epsilon_lower": epsilon_lower,
+        "A": A,
+        "B": B,
+        "K": [exact_str(v) for v in gain.K_exact],
+        "P": matrix_str(gain.P_exact),
+        "kappa": exact_str(gain.kappa_exact),
+        "level": level,
+        "level_upper": level_upper,
+        "status": status,
+        "proof": dict(proof),
+        "summary": info,
+    }
+    if counterexample is not None:
+        cx = dict(counterexample)
+        if "violation" in cx:
+            info["counterexample_violation"] = cx.pop("violation")
+        cert["counterexample"] = cx
+    if reason is not None:
+        cert["reason"] = reason
+    return cert
+
+
+def point_str(z: np.ndarray) -> list[str]:
+    """A point as the shortest decimals that read back as the same doubles (each denotes that
+    decimal exactly in a certificate)."""
+    return [repr(float(v)) for v in z]
+
+
+# ------------------------------------------------------------------------------------------------
+# reading a certificate for use: the kernel first, always
+# ------------------------------------------------------------------------------------------------
+_CHECKED: dict[tuple[str, str], tuple[bytes, dict[str, Any]]] = {}
+
+
+def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Read a certificate file and run the trusted kernel on exactly those bytes.
+
+    Returns ``(data, verdict)``: the certificate as plain JSON (numbers as Python floats/ints and
+    strings, as written) and the kernel's summary (``verdict["status"]`` is ``"verified"``,
+    ``"refuted"`` or ``"inconclusive"``; only ``"verified"`` with ``verdict["checked"]`` is a proof).
+    Anything that *uses* a certificate (controllers, reports, audits) reads it through this function
+    and never trusts the ``status`` string of an unchecked file.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read as a certificate (missing, a directory, malformed JSON, duplicate keys,
+        wrong shapes): exit 2.
+    CertificateRejected
+        The kernel rejects it (a link fails): exit 1; the message names the file and the link.
+
+    The verdict is memoised per (path, content hash) within the process: the kernel is
+    deterministic, so the same bytes give the same verdict.
+    """
+    import hashlib
+
+    from verify.check import CheckFailure, check_certificate, read_certificate_bytes
+    from verify.errors import CertificateRejected, InputError
+
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except IsADirectoryError:
+        raise InputError(f"{p}: is a directory, not a certificate file") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read the certificate ({exc.strerror or exc})") from None
+    key = (str(p.resolve()), hashlib.sha256(raw).hexdigest())
+    hit = _CHECKED.get(key)
+    if hit is None:
+        try:
+            exact_data = read_certificate_bytes(raw, str(p))
+            verdict = check_certificate(exact_data)
+        except CheckFailure as exc:
+            msg = str(exc).split(": ", 1)[1]
+            if exc.link == "structure":
+                raise InputError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
+            raise CertificateRejected(f"{p}: rejected by the kernel: {exc}", link=exc.link) from None
+        hit = _CHECKED[key] = (raw, verdict)
+    # a fresh parse for every caller: nobody can alter what the next caller receives
+    return json.loads(hit[0].decode("utf-8")), dict(hit[1])

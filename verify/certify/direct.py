@@ -1,0 +1,220 @@
+r"""``verify certify MODEL --method direct``: a certificate whose proof is a box tree on phi_u alone.
+
+The claim is :math:`E(P, c) \subseteq \{z : |\phi_u(z, Kz)| \le \bar u\}` with phi_u defined on
+:math:`E(P, c)`, for the model's exact phi_u and a validated gain: no network, no workspace, no
+epsilon. It is the yardstick the network route is judged against (issue 4, section 5).
+
+1. load the model and the gain (validated exactly);
+2. :func:`verify.direct.core.direct_level`: ray casting for a refuted level, then a best-first branch and
+   bound over boxes of z whose leaves are ``inside`` (phi_u enclosed within +-u_bar) or
+   ``outside`` (the box misses the ellipsoid);
+3. the certified level rounded down to 12 significant digits; each ``outside`` leaf gets the point
+   :math:`z_0` of its tangent-plane bound :math:`z'Pz \ge 2 z_0'Pz - z_0'Pz_0` (the float minimiser
+   of z'Pz over the box, written as the shortest decimal that round-trips, or exactly when that
+   decimal's bound misses), checked here in exact rationals;
+4. the certificate (``method: "direct"``, ``network``/``workspace`` null, ``epsilon`` "0",
+   ``level_upper`` the refuted level and its counterexample) goes through the trusted kernel on the
+   exact JSON that would be written: the status is ``"verified"`` only if the kernel accepts it.
+
+Certificate layout (read by :class:`verify.check.kernel.DirectCertificate`)::
+
+    proof.direct_root = {"lower": [...], "upper": [...]}      # contains E(P, level)
+    proof.direct_tree = [split dim | {"kind": "inside"} | {"kind": "outside", "z0": [...]}, ...]
+                                                              # pre-order bisection at midpoints
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Iterator, Sequence
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from verify.certify.certificate import assemble, exact_str, round_decimal
+from verify.errors import InputError, Verdict
+from verify.certify.pipeline import CertifyOutcome, load_model_and_gain
+
+log = logging.getLogger(__name__)
+
+__all__ = ["certify_direct_model", "direct_proof"]
+
+#: Significant digits of the certified level (rounded down) and of level_upper (rounded up).
+#: Rounding down keeps the proof valid (a smaller ellipsoid); more digits keeps it tighter.
+LEVEL_DIGITS = 12
+
+
+class _NoNetwork:
+    """Stand-in for :func:`verify.certify.certificate.assemble`'s network (the direct method has none)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {}
+
+
+def _leaf_boxes(tree: Sequence[int], lo: np.ndarray, hi: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """The leaf boxes of a pre-order bisection tree, in pre-order (midpoints exact: dyadic roots)."""
+    stack = [(lo, hi)]
+    for t in tree:
+        a, b = stack.pop()
+        if t == -1:
+            yield a, b
+            continue
+        m = 0.5 * (a[t] + b[t])
+        left, right = b.copy(), a.copy()
+        left[t] = right[t] = m
+        stack.append((right, b))
+        stack.append((a, left))
+
+
+def _tangent_bound(P: Sequence[Sequence[Fraction]], lo: Sequence[Fraction], hi: Sequence[Fraction],
+                   z0: Sequence[Fraction]) -> Fraction:
+    """min over the box of 2 z0'Pz - z0'Pz0 (exact): a lower bound of z'Pz on the box."""
+    n = len(z0)
+    g = [2 * sum((P[i][j] * z0[j] for j in range(n)), Fraction(0)) for i in range(n)]
+    q0 = sum((z0[i] * P[i][j] * z0[j] for i in range(n) for j in range(n)), Fraction(0))
+    return sum((min(gi * a, gi * b) for gi, a, b in zip(g, lo, hi)), Fraction(0)) - q0
+
+
+def direct_proof(gain: Any, level: Fraction, tree: Sequence[int], leaf_kinds: Sequence[str],
+                 root_lower: np.ndarray, root_upper: np.ndarray) -> list[Any]:
+    """The certificate's ``proof.direct_tree``: ``tree`` with each leaf replaced by its object.
+
+    Raises
+    ------
+    InputError
+        An ``outside`` leaf whose tangent bound does not exceed ``level`` even with the exact
+        minimiser (the tree does not prove this level).
+    """
+    from verify.direct.core import _box_qp
+
+    P_f = np.asarray(gain.P, dtype=float)
+    P_q = [[Fraction(x) for x in row] for row in gain.P_exact]
+    leaves = iter(_leaf_boxes(tree, np.asarray(root_lower, dtype=float), np.asarray(root_upper, dtype=float)))
+    kinds = iter(leaf_kinds)
+    out: list[Any] = []
+    for t in tree:
+        if t != -1:
+            out.append(int(t))
+            continue
+        lo, hi = next(leaves)
+        kind = next(kinds)
+        if kind == "inside":
+            out.append({"kind": "inside"})
+            continue
+        z0 = _box_qp(P_f, lo, hi)
+        lo_q, hi_q = [Fraction(float(x)) for x in lo], [Fraction(float(x)) for x in hi]
+        short = [repr(float(x)) for x in z0]
+        if _tangent_bound(P_q, lo_q, hi_q, [Fraction(s) for s in short]) > level:
+            out.append({"kind": "outside", "z0": short})
+            continue
+        full = [exact_str(Fraction(float(x))) for x in z0]
+        if not _tangent_bound(P_q, lo_q, hi_q, [Fraction(s) for s in full]) > level:
+            raise InputError(f"direct tree: outside leaf {lo.tolist()}..{hi.tolist()} meets E(P, {level})")
+        out.append({"kind": "outside", "z0": full})
+    return out
+
+
+def certify_direct_model(
+    model_name: str,
+    *,
+    config: str | None = None,
+    gain_name: str | None = None,
+    rel_tol: float = 1e-3,
+) -> CertifyOutcome:
+    """Certify the largest level directly on phi_u and write it as a ``method: "direct"`` certificate.
+
+    Parameters
+    ----------
+    model_name, config, gain_name
+        As for ``verify certify`` (the configuration only changes the model's metadata here: the
+        direct method uses no workspace or network).
+    rel_tol
+        Target relative gap between the certified and the refuted level (:func:`verify.direct.core.direct_level`).
+
+    Returns
+    -------
+    CertifyOutcome
+        ``"verified"`` only if the trusted kernel accepts the certificate; ``"inconclusive"`` (with a
+        reason) when nothing could be certified or the kernel rejects it. Never raises on a failed
+        proof; raises :class:`verify.errors.VerifyError` on bad input.
+    """
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.direct.core import direct_level
+
+    timings: dict[str, float] = {}
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
+    timings["load"] = time.perf_counter() - t0
+    lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
+                 f", gain {gain.name} ({gain.kind}), method direct (box tree on phi_u, no network)")
+
+    t = time.perf_counter()
+    res = direct_level(model, gain, rel_tol=rel_tol)
+    timings["direct_level"] = time.perf_counter() - t
+    kinds = list(res.leaf_kinds)
+    summary: dict[str, Any] = {
+        "method": "direct",
+        "search": res.method,
+        "certified_level_found": res.certified_level,
+        "refuted_level": res.refuted_level,
+        "ray_cast_limit": res.ray_cast.limit,
+        "ratio_to_ray_cast": res.ratio,
+        "rel_gap": res.rel_gap,
+        "rel_tol": rel_tol,
+        "converged": res.converged,
+        "boxes": res.boxes,
+        "leaves": {"total": len(kinds), "inside": kinds.count("inside"), "outside": kinds.count("outside")},
+        "gain_notes": list(gain.notes),
+    }
+    cx = res.counterexample
+    level_upper = {"value": round_decimal(cx.q, LEVEL_DIGITS, up=True),
+                   "point": [exact_str(Fraction(float(x))) for x in cx.z]}
+    status, reason = Verdict.VERIFIED, None
+    level_str = round_decimal(res.certified_level, LEVEL_DIGITS, up=False)
+    proof: dict[str, Any] = {}
+    t = time.perf_counter()
+    if res.certified_level <= 0 or not res.tree:
+        status, reason, level_str = Verdict.INCONCLUSIVE, "the branch and bound certified no positive level within its budget", "0"
+    else:
+        proof = {"direct_root": {"lower": [exact_str(Fraction(float(x))) for x in res.root_lower],
+                                 "upper": [exact_str(Fraction(float(x))) for x in res.root_upper]}}
+        try:
+            proof["direct_tree"] = direct_proof(gain, Fraction(level_str), res.tree, kinds, res.root_lower, res.root_upper)
+        except InputError as exc:
+            status, reason, proof = Verdict.INCONCLUSIVE, str(exc), {}
+    timings["proof"] = time.perf_counter() - t
+    lines.append(f"direct level certified {level_str} (refuted {level_upper['value']}, ray cast {res.ray_cast.limit:.10g}, "
+                 f"gap {res.rel_gap:.2e}); {len(kinds)} leaves ({summary['leaves']['inside']} inside), {res.boxes} boxes")
+    if not res.converged:
+        lines.append(f"note: the gap {res.rel_gap:.2e} exceeds rel_tol {rel_tol:g} (box budget); the level is valid but looser")
+
+    cert = assemble(model=model, network=_NoNetwork(), gain=gain, workspace=([], []), epsilon="0",
+                    epsilon_lower=None, level=level_str, level_upper=level_upper, status=status.value,
+                    proof=proof, summary=summary, reason=reason)
+    cert["network"] = None
+    cert["workspace"] = None
+    cert["method"] = "direct"
+
+    t = time.perf_counter()
+    if status == Verdict.VERIFIED:
+        try:
+            check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+        except CheckFailure as exc:
+            if exc.link == "witnesses":  # informative only: drop it, the proof stands without
+                log.warning("dropping level_upper, which the kernel rejects: %s", exc)
+                cert["level_upper"] = None
+                try:
+                    check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+                except CheckFailure as exc2:
+                    status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
+            else:
+                status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc}"
+        if status != Verdict.VERIFIED:
+            cert["status"], cert["reason"] = status.value, reason
+    timings["kernel_check"] = time.perf_counter() - t
+    lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
+    return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

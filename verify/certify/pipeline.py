@@ -1,0 +1,229 @@
+"""Procedure 1 end to end, made sound: ``verify certify MODEL``.
+
+1. load the model (and configuration), the network and the gain (validated exactly);
+2. certify epsilon on the workspace (box tree with rigorous enclosures) and find a witness;
+3. compute the level for the certified epsilon by per-region QPs and, independently, by the
+   branch-and-bound MIQP; they must agree;
+4. back the level off by :data:`verify.certify.certificate.LEVEL_BACKOFF` and build the inclusion proof;
+5. second pass: an independent MILP counterexample search for the inclusion (when available);
+6. assemble the certificate and run the trusted kernel on the exact JSON that will be written:
+   the status is ``"verified"`` only if the kernel accepts it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, point_str, round_decimal
+from verify.errors import InputError, SolverError, Verdict
+
+log = logging.getLogger(__name__)
+
+#: Relative disagreement between the two level methods above which the run is inconclusive.
+LEVEL_AGREEMENT_RTOL = 1e-6
+#: Back-offs tried in turn for the certified level (the first is certificate.LEVEL_BACKOFF).
+BACKOFFS = (LEVEL_BACKOFF, 1e-6, 1e-5, 1e-4)
+
+
+@dataclass(frozen=True)
+class CertifyOutcome:
+    certificate: dict[str, Any]
+    status: Verdict
+    lines: tuple[str, ...]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def load_model_and_gain(model_name: str, *, config: str | None, gain_name: str | None) -> tuple[Any, Any]:
+    """The model (with its configuration) and its gain preset, validated exactly."""
+    from verify.gains.core import load_gain, validate_gain
+    from verify.model import load_model
+
+    model = load_model(model_name, config=config)
+    if model.folder is None:
+        raise InputError(f"model '{model_name}': no folder to load gains from")
+    gain = load_gain(model.folder, gain_name, model.A, model.B)
+    validate_gain(model.A, model.B, gain)
+    return model, gain
+
+
+def certify_model(
+    model_name: str,
+    *,
+    config: str | None = None,
+    gain_name: str | None = None,
+    network_path: str | None = None,
+    epsilon_target_ratio: float = 1.01,
+    time_limit: float | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> CertifyOutcome:
+    """Run the pipeline; never raises on a failed proof (the status says so), raises
+    :class:`verify.errors.VerifyError` on bad input."""
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.epsilon.core import certify_epsilon, search_error_counterexample
+    from verify.level.inclusion import search_inclusion_counterexample
+    from verify.level.core import LevelProblem, level_miqp, level_qp
+    from verify.network import load_network
+    from verify.level.proof import ProofError, build_inclusion_tree
+
+    timings: dict[str, float] = {}
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
+    net_path = Path(network_path) if network_path else model.network_path
+    if not net_path.is_file():
+        raise InputError(f"{net_path}: no network file; run `verify train {model.name}` first")
+    net = load_network(net_path, inputs=model.network_inputs)
+    if net.inputs != tuple(model.network_inputs):
+        raise InputError(f"{net_path}.inputs: expected {list(model.network_inputs)} (the model's network inputs), found {list(net.inputs)}")
+    timings["load"] = time.perf_counter() - t0
+    lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
+                 f", network {net.n_inputs}-{'-'.join(map(str, net.hidden_sizes))}-1 from {net_path.name}, gain {gain.name} ({gain.kind})")
+
+    # -- epsilon -------------------------------------------------------------------------------
+    t = time.perf_counter()
+    eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / 2, 1e-3)}
+    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, **eps_kwargs,
+                          progress=None if progress is None else (
+                              lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
+    timings["epsilon"] = time.perf_counter() - t
+    lines.append(f"epsilon certified <= {eps.epsilon} (witness {eps.lower:.6g}, ratio {eps.ratio:.4f}, "
+                 f"{eps.leaves} boxes, {eps.status})")
+    lo_f, hi_f = model.workspace
+    eps_f = float(Fraction(eps.epsilon))
+    u_ratio = model.u_bar / model.u_scale
+    if eps_f >= u_ratio:
+        raise InputError(f"epsilon: certified bound {eps.epsilon} >= u_bar/u_scale = {u_ratio}: nothing to certify")
+    problem = LevelProblem(network=net, lower=lo_f, upper=hi_f, A=model.A, B=model.B, K=gain.K, P=gain.P,
+                           kappa=gain.kappa, epsilon=eps_f, u_bar=model.u_bar, u_scale=model.u_scale, model=model.name)
+
+    # -- level, two methods ----------------------------------------------------------------------
+    try:
+        t = time.perf_counter()
+        lq = level_qp(problem)
+        timings["level_qp"] = time.perf_counter() - t
+        t = time.perf_counter()
+        lm = level_miqp(problem, time_limit=None if time_limit is None else max(time_limit / 4, 1e-3))
+        timings["level_miqp"] = time.perf_counter() - t
+    except SolverError as exc:
+        reason = f"level not computed: {exc}"
+        lines.append(f"status inconclusive ({reason})")
+        cert = assemble(model=model, network=net, gain=gain, workspace=model.workspace_exact, epsilon=eps.epsilon,
+                        epsilon_lower=None, level="0", level_upper=None, status=Verdict.INCONCLUSIVE.value,
+                        proof={}, summary={"epsilon_certificate": {k: v for k, v in eps.to_dict().items() if k not in ("tree", "seconds")}},
+                        reason=reason)
+        return CertifyOutcome(certificate=cert, status=Verdict.INCONCLUSIVE, lines=tuple(lines), timings=timings)
+    rel = abs(lq.level - lm.level) / max(lq.level, lm.level, 1e-300)
+    act = lq.active
+    where = (f"network bound (sign {act['sign']:+d})" if act.get("kind") == "network"
+             else f"workspace face {act.get('input')} = {act.get('value')}")
+    lines.append(f"level {lq.level:.10g} (qp) / {lm.level:.10g} (miqp), relative difference {rel:.1e}; active piece: {where}")
+    summary: dict[str, Any] = {
+        "level_qp": lq.level,
+        "level_miqp": lm.level,
+        "methods_relative_difference": rel,
+        "active_piece": dict(act),
+        "regions": lq.stats.get("regions"),
+        "epsilon_certificate": {k: v for k, v in eps.to_dict().items() if k not in ("tree", "seconds")},
+        "tightened_bound": problem.bound,
+        "gain_notes": list(gain.notes),
+    }
+    if eps.status != "target_met":
+        lines.append(f"note: epsilon refinement stopped at ratio {eps.ratio:.4f} ({eps.status}); the bound is valid but looser")
+    status = Verdict.VERIFIED
+    reason = None
+    if rel > LEVEL_AGREEMENT_RTOL:
+        status, reason = Verdict.INCONCLUSIVE, f"the two level methods disagree (relative difference {rel:.2e})"
+    level_val = min(lq.level, lm.level)
+
+    # -- the inclusion proof -------------------------------------------------------------------------
+    # The level is backed off from the computed optimum so that floating-point multipliers prove it
+    # exactly; on badly scaled problems the solvers' optimum can be off by more than the default
+    # back-off, so larger back-offs are tried (each is a smaller, still valid claim) and recorded.
+    t = time.perf_counter()
+    proof: dict[str, Any] = {"epsilon_tree": list(eps.tree)}
+    level_str = round_decimal(level_val * (1 - LEVEL_BACKOFF), 12, up=False)
+    for backoff in BACKOFFS:
+        level_str = round_decimal(level_val * (1 - backoff), 12, up=False)
+        try:
+            tree = build_inclusion_tree(problem, float(Fraction(level_str)))
+        except ProofError as exc:
+            reason = str(exc)
+            continue
+        except SolverError as exc:
+            status, reason = Verdict.INCONCLUSIVE, str(exc)
+            break
+        proof["inclusion_tree"] = tree.nodes
+        summary["inclusion_tree"] = {"leaves": tree.leaves, "full_leaves": tree.full_leaves}
+        summary["level_backoff"] = backoff
+        if status == Verdict.VERIFIED:
+            reason = None
+        break
+    else:
+        status = Verdict.INCONCLUSIVE
+    timings["inclusion_proof"] = time.perf_counter() - t
+
+    # -- second pass: independent counterexample searches (opinions; the proof is the kernel's) --------
+    counterexample = None
+    t = time.perf_counter()
+    search = search_inclusion_counterexample(problem, level_str, time_limit=None if time_limit is None else time_limit / 4)
+    timings["second_pass_inclusion"] = time.perf_counter() - t
+    summary["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
+    lines.append(f"second pass (inclusion MILP search at the certified level): {search.status}")
+    if search.status == "refuted" and search.point is not None:
+        status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation}"
+        counterexample = {"kind": "inclusion", "point": point_str(np.asarray(search.point)), "violation": search.violation}
+    t = time.perf_counter()
+    es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4)
+    timings["second_pass_epsilon"] = time.perf_counter() - t
+    summary["second_pass_epsilon"] = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
+    lines.append(f"second pass (MILP error search against the certified epsilon): {es.status}")
+
+    # -- the witnesses ------------------------------------------------------------------------------
+    zs = lq.witness * (1 + UPPER_SCALE)
+    level_upper = {"value": round_decimal(float(zs @ gain.P @ zs) * (1 + 1e-12), 12, up=True), "point": point_str(zs)}
+    eps_lower = eps.epsilon_lower()
+    if status == Verdict.INCONCLUSIVE and reason is None:
+        reason = "unknown"
+    cert = assemble(model=model, network=net, gain=gain, workspace=model.workspace_exact, epsilon=eps.epsilon,
+                    epsilon_lower=eps_lower, level=level_str, level_upper=level_upper, status=status.value,
+                    proof=proof, summary=summary, reason=reason, counterexample=counterexample)
+    # -- the kernel decides --------------------------------------------------------------------------
+    t = time.perf_counter()
+    if status == Verdict.REFUTED:
+        try:
+            check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+        except CheckFailure as exc:
+            status, reason = Verdict.INCONCLUSIVE, f"a counterexample was reported but does not re-evaluate exactly: {exc}"
+            cert["status"], cert["reason"] = status.value, reason
+            cert.pop("counterexample", None)
+    if status == Verdict.VERIFIED:
+        text = json.dumps(cert, sort_keys=True)
+        try:
+            check_certificate(load_exact(text))
+        except CheckFailure as exc:
+            if exc.link == "witnesses":
+                # the witnesses are informative; drop the one that does not re-evaluate exactly
+                log.warning("dropping a witness the kernel rejects: %s", exc)
+                cert["level_upper"] = None if "level_upper" in str(exc) else cert["level_upper"]
+                cert["epsilon_lower"] = None if "epsilon_lower" in str(exc) else cert["epsilon_lower"]
+                try:
+                    check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+                except CheckFailure as exc2:
+                    status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
+            else:
+                status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc}"
+        if status != Verdict.VERIFIED:
+            cert["status"] = status.value
+            cert["reason"] = reason
+    timings["kernel_check"] = time.perf_counter() - t
+    lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
+    return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

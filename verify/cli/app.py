@@ -1,0 +1,501 @@
+"""Command line: ``verify <subcommand>``. Exit codes (contracts section 5):
+0 success, 1 refuted/invalid, 2 bad input or usage, 3 inconclusive or not applicable; and 141
+(128 + SIGPIPE) when stdout is closed before the output is written (``verify ... | head``).
+
+Every error is one line on stderr: ``verify CMD: error: FILE: FIELD: ...`` for bad input (exit 2),
+``verify CMD: internal error (...)`` for a bug (exit 2; ``-vv`` shows the traceback). Output paths are
+checked before any work (:mod:`verify.files.outpaths`); input files are read strictly (:mod:`verify.files.jsonio`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from verify.errors import CertificateRejected, SolverError, VerifyError
+from verify.files.outpaths import check_output_file
+
+EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+#: Exit code when stdout is closed before the output is written (``verify certify ... | head -1``):
+#: 128 + SIGPIPE, what a shell reports for a tool ended by a broken pipe. Not 0: the output (for
+#: ``certify`` and ``check``, the verdict) was not delivered; not 1..3: those are verdicts.
+EXIT_STDOUT_CLOSED = 141
+
+#: Loggers of the solvers and modelling layers below the toolkit. They relay every solver log line
+#: (HiGHS through Pyomo's appsi: thousands per certify run), so they stay at WARNING unless -vv.
+SOLVER_LOGGERS = ("pyomo", "highspy", "casadi")
+
+log = logging.getLogger("verify")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 2 and a one-line message (its default is also 2)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _emit(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only when stderr is a terminal."""
+
+    def __init__(self, label: str, *, enabled: bool | None = None) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def __call__(self, frac: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * min(max(frac, 0.0), 1.0))
+        if pct == self._last:
+            return
+        self._last = pct
+        bar = "#" * (pct // 4)
+        sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+        if pct >= 100:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self._last < 100:
+            self(1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# subcommands
+# ----------------------------------------------------------------------------------------------
+def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
+    from verify.errors import InputError
+
+    if values is None:
+        return None
+    try:
+        arr = np.array([float(v) for v in values])
+    except ValueError:
+        raise InputError(f"{name}: expected numbers, found {' '.join(values)}") from None
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: expected finite numbers")
+    return arr
+
+
+def cmd_regions(args: argparse.Namespace) -> int:
+    from verify.errors import InputError
+    from verify.network import load_network
+    from verify.regions import enumerate_regions
+
+    net = load_network(args.network, allow_pickle=args.allow_pickle)
+    lo, hi = _floats(args.lower, "--lower"), _floats(args.upper, "--upper")
+    if lo is None or hi is None:
+        box = net.input_box
+        if box is None:
+            raise InputError(f"{args.network}: no input_lower/input_upper stored; give --lower and --upper")
+        lo = box[0] if lo is None else lo
+        hi = box[1] if hi is None else hi
+    for name, arr in (("--lower", lo), ("--upper", hi)):
+        if arr.shape != (net.n_inputs,):
+            raise InputError(f"{name}: expected {net.n_inputs} numbers ({' '.join(net.inputs)}), found {arr.size}")
+    if np.any(lo >= hi):
+        raise InputError("--lower: each lower bound must be below its upper bound")
+    t0 = time.perf_counter()
+    regions = enumerate_regions(net, lo, hi)
+    dt = time.perf_counter() - t0
+    if args.json:
+        _emit(
+            {
+                "regions": len(regions),
+                "inputs": list(net.inputs),
+                "lower": lo,
+                "upper": hi,
+                "hidden": list(net.hidden_sizes),
+                "seconds": dt,
+                "list": [
+                    {
+                        "pattern": "".join("1" if a else "0" for a in r.pattern),
+                        "interior_point": r.interior_point,
+                        "affine": {"c": r.c, "c0": r.c0},
+                        "facets": int(r.polytope.A.shape[0]),
+                    }
+                    for r in regions
+                ]
+                if args.list
+                else None,
+            }
+        )
+    else:
+        print(f"{len(regions)} full-dimensional activation regions of a {net.n_inputs}-"
+              f"{'-'.join(map(str, net.hidden_sizes))}-1 network in the box "
+              f"[{', '.join(f'{a:g}..{b:g}' for a, b in zip(lo, hi))}] ({dt:.3f} s)")
+    return EXIT_OK
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from verify.model import load_model
+    from verify.network import save_network
+    from verify.network.train import TrainSettings, train_network
+
+    model = load_model(args.model, config=args.config)
+    out = check_output_file(model.network_path if args.out is None else args.out, option="--out")
+    settings = TrainSettings(
+        hidden=tuple(args.hidden),
+        seed=args.seed,
+        mse_steps=args.mse_steps,
+        minimax_steps=args.minimax_steps,
+        restarts=args.restarts,
+    )
+    lo, hi = model.workspace
+    bar = Progress(f"training {model.name}")
+    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
+    bar.close()
+    meta = dict(res.network.metadata)
+    meta["model"] = model.name
+    meta["config"] = model.config
+    from verify.network import ReluNetwork
+
+    net = ReluNetwork(res.network.inputs, res.network.weights, res.network.biases, meta)
+    save_network(net, out)
+    summary = {
+        "network": str(out),
+        "model": model.name,
+        "config": model.config,
+        "hidden": list(settings.hidden),
+        "sampled_max_error": res.sampled_max_error,
+        "sampled_rms_error": res.sampled_rms_error,
+        "eval_grid_per_dim": res.eval_grid,
+        "seconds": res.seconds,
+    }
+    if args.json:
+        _emit(summary)
+    else:
+        print(f"wrote {out}: {model.network_inputs} -> {settings.hidden} -> 1, sampled max error "
+              f"{res.sampled_max_error:.3e} on a {res.eval_grid}^{len(lo)} grid (a lower estimate of the "
+              f"sup, not a bound) in {res.seconds:.1f} s")
+    return EXIT_OK
+
+
+def cmd_level(args: argparse.Namespace) -> int:
+    from verify.errors import InputError
+    from verify.files.jsonio import read_json
+    from verify.level.core import LevelProblem, check_decay, decay_status, level_miqp, level_qp
+
+    path = Path(args.problem)
+    problem = LevelProblem.from_dict(read_json(path, what="problem file"), source=str(path))
+    decay = decay_status(problem) if args.geometric else check_decay(problem, source=str(path))
+    methods = ["qp", "miqp"] if args.method == "both" else [args.method]
+    results = {}
+    for m in methods:
+        if m == "scip":
+            try:
+                from verify.level.scip import level_scip, scip_available
+            except ImportError as exc:  # pragma: no cover - depends on the install
+                raise InputError(f"--method scip: {exc}") from None
+            if not scip_available():
+                raise InputError("--method scip: pyscipopt is not installed (pip install 'flatcert[scip]')")
+            results[m] = level_scip(problem)
+        else:
+            results[m] = (level_qp if m == "qp" else level_miqp)(problem)
+    main_res = results[methods[0]]
+    out: dict[str, Any] = main_res.to_dict()
+    out["tightened_bound"] = problem.bound
+    out["decay"] = decay
+    out["geometric_only"] = not decay["holds"]
+    if not decay["holds"]:
+        out["warning"] = GEOMETRIC_WARNING
+    if len(methods) == 2:
+        a, b = results["qp"].level, results["miqp"].level
+        out["methods"] = {m: r.to_dict() for m, r in results.items()}
+        out["agreement_rel"] = abs(a - b) / max(abs(a), abs(b), 1e-300)
+    if args.json:
+        _emit(out)
+    else:
+        if not decay["holds"]:
+            print(f"WARNING: {decay['field']}: {decay['reason']}")
+            print(f"WARNING: {GEOMETRIC_WARNING}")
+        act = main_res.active
+        where = (f"network bound ({'+' if act.get('sign', 1) > 0 else '-'}{problem.bound:.6g})"
+                 if act.get("kind") == "network"
+                 else f"workspace face {act.get('input')} = {act.get('value')}")
+        for m, r in results.items():
+            print(f"level ({m}): {r.level:.10g}  active piece: {where if r is main_res else r.active.get('kind')}  "
+                  f"witness z* = [{', '.join(f'{x:.6g}' for x in r.witness)}]  ({r.seconds:.3f} s)")
+        if len(methods) == 2:
+            print(f"relative difference qp vs miqp: {out['agreement_rel']:.2e}")
+        if decay["holds"]:
+            print(f"decay condition holds exactly for kappa = {decay['kappa']}: every E(P, c) with c <= level "
+                  "is invariant under v = Kz")
+        print("note: floating-point optimum, not a certificate (see `verify certify`)")
+    return EXIT_OK
+
+
+#: What ``verify level --geometric`` says when K, P, kappa fail the decay condition.
+GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the constraint set); it is NOT an "
+                     "invariance certificate: trajectories under v = Kz may leave E(P, c)")
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from verify.check import CheckFailure, check_file
+    from verify.errors import InputError
+
+    t0 = time.perf_counter()
+    try:
+        result = check_file(args.certificate)
+    except CheckFailure as exc:
+        if exc.link == "structure":  # not readable as a certificate: one line on stderr, exit 2
+            msg = str(exc).removeprefix("structure: ")
+            raise InputError(msg if str(args.certificate) in msg else f"{args.certificate}: {msg}") from None
+        out = {"valid": False, "link": exc.link, "reason": str(exc), "seconds": time.perf_counter() - t0}
+        if args.json:
+            _emit(out)
+        else:
+            print(f"INVALID: {exc}")
+        return EXIT_REFUTED
+    result["seconds"] = time.perf_counter() - t0
+    result["valid"] = result["status"] != "inconclusive"
+    if result.get("system_test_points"):
+        result["system_link"] = (f"tested, not proven: f, g, phi_x, phi_x_inv linearise the system at "
+                                 f"{result['system_test_points']} rational points of E(P, level) and at the equilibrium")
+    if args.json:
+        _emit(result)
+    elif result["status"] == "inconclusive":
+        print("INCONCLUSIVE: the certificate claims nothing (status 'inconclusive'); nothing to check")
+    elif result["status"] == "refuted":
+        print("VALID REFUTATION: the certificate's counterexample re-evaluates as one")
+    else:
+        trees = ", ".join(f"{k.replace('_leaves', '').replace('_', ' ')} tree: {v} leaves"
+                          for k, v in result.items() if k.endswith("_leaves"))
+        print(f"VALID: every link holds ({trees}) in {result['seconds']:.2f} s")
+        if "system_link" in result:
+            print(f"  system link {result['system_link']}")
+    return EXIT_INCONCLUSIVE if result["status"] == "inconclusive" else EXIT_OK
+
+
+def cmd_certify(args: argparse.Namespace) -> int:
+    from verify.certify.certificate import write_certificate
+    from verify.errors import Verdict
+    from verify.certify.pipeline import certify_model
+
+    out = check_output_file(args.out, option="--out") if args.out is not None else None
+    bar = Progress("certifying")
+    if args.method == "direct":
+        from verify.certify.direct import certify_direct_model
+        from verify.errors import InputError
+
+        if args.network:
+            raise InputError("--network: the direct method certifies phi_u itself and takes no network")
+        outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain)
+    else:
+        outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
+                                progress=lambda stage, f: bar(f))
+    bar.close()
+    if out is not None:
+        write_certificate(outcome.certificate, out)
+    if args.json:
+        _emit({"status": outcome.status.value, "certificate": str(out) if out else None,
+               "level": outcome.certificate["level"], "epsilon": outcome.certificate["epsilon"],
+               "reason": outcome.certificate.get("reason"), "timings": outcome.timings,
+               "summary": outcome.certificate.get("summary")})
+    else:
+        for line in outcome.lines:
+            print(line)
+        total = sum(outcome.timings.values())
+        print(f"time: {total:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in outcome.timings.items()) + ")")
+        if out is not None:
+            print(f"wrote {out}; re-check it with: verify check {out}")
+        print(f"STATUS: {outcome.status.value.upper()}")
+    return {Verdict.VERIFIED: EXIT_OK, Verdict.REFUTED: EXIT_REFUTED}.get(outcome.status, EXIT_INCONCLUSIVE)
+
+
+# ----------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="-v: the toolkit's INFO logs; -vv: its DEBUG logs, the solvers' logs (Pyomo, HiGHS) and "
+                        "the traceback of an error")
+    p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+
+    r = sub.add_parser("regions", help="full-dimensional activation regions of a network inside a box")
+    r.add_argument("network", help="network file (JSON, ONNX or torch)")
+    r.add_argument("--lower", nargs="+", metavar="X", help="one lower bound per network input")
+    r.add_argument("--upper", nargs="+", metavar="X", help="one upper bound per network input")
+    r.add_argument("--allow-pickle", action="store_true",
+                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
+    r.add_argument("--json", action="store_true", help="print one JSON object")
+    r.add_argument("--list", action="store_true", help="with --json: include every region")
+    r.set_defaults(func=cmd_regions)
+
+    t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
+    t.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
+    t.add_argument("--config", help="named configuration of the model (workspace + network)")
+    t.add_argument("--hidden", type=_int_in(1, 4096), nargs="+", default=[5], metavar="W",
+                   help="hidden layer widths (default: 5)")
+    t.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
+    t.add_argument("--mse-steps", type=_int_in(0, 10**7), default=3000)
+    t.add_argument("--minimax-steps", type=_int_in(0, 10**7), default=4000)
+    t.add_argument("--restarts", type=_int_in(1, 1000), default=3)
+    t.add_argument("--out", help="output file (default: the model's network file)")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
+    lv.add_argument("problem", help="problem JSON file")
+    lv.add_argument("--method", choices=["qp", "miqp", "both", "scip"], default="qp",
+                    help="per-region QPs, branch-and-bound MIQP over the big-M encoding, both (cross-check), "
+                         "or SCIP on the big-M MIQP (optional: pip install 'flatcert[scip]')")
+    lv.add_argument("--geometric", action="store_true",
+                    help="compute the level even when K, P, kappa fail the decay condition (or kappa <= 0); the "
+                         "result is then purely geometric (E(P, c) inside the constraint set), NOT an invariance "
+                         "certificate, and the output says so")
+    lv.add_argument("--json", action="store_true")
+    lv.set_defaults(func=cmd_level)
+
+    ck = sub.add_parser("check", help="the independent exact checker: exit 0 only if every link holds")
+    ck.add_argument("certificate", help="certificate JSON file")
+    ck.add_argument("--json", action="store_true")
+    ck.set_defaults(func=cmd_check)
+
+    ce = sub.add_parser("certify", help="Procedure 1 plus the second pass; writes a certificate")
+    ce.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
+    ce.add_argument("--config", help="named configuration of the model (workspace + network)")
+    ce.add_argument("--gain", help="gain preset name (default: the model's default preset)")
+    ce.add_argument("--network", help="network file (default: the configuration's network)")
+    ce.add_argument("--method", choices=["network", "direct"], default="network",
+                    help="network: the paper's route (default); direct: a box tree on phi_u alone, no network (the baseline)")
+    ce.add_argument("--out", help="certificate file to write")
+    ce.add_argument("--json", action="store_true")
+    ce.set_defaults(func=cmd_certify)
+
+    from verify.cli.simulate import add_simulate_parser
+
+    add_simulate_parser(sub)
+
+    from verify.cli.report import add_audit_parser, add_report_parser
+
+    add_report_parser(sub)
+    add_audit_parser(sub)
+    return p
+
+
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse type: an integer in ``lo..hi`` (usage error, exit 2, otherwise)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, found {text!r}")
+        return v
+
+    return parse
+
+
+def configure_logging(verbose: int, quiet: bool) -> None:
+    """``-q``: errors only; default: warnings; ``-v``: the toolkit's INFO (the ``verify`` loggers);
+    ``-vv``: the toolkit's DEBUG and the solvers' logs (:data:`SOLVER_LOGGERS`), which stay at WARNING
+    (ERROR with ``-q``) otherwise."""
+    if quiet:
+        level, solver = logging.ERROR, logging.ERROR
+    else:
+        level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
+        solver = logging.DEBUG if verbose >= 2 else logging.WARNING
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("verify").setLevel(level)
+    for name in SOLVER_LOGGERS:
+        logging.getLogger(name).setLevel(solver)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    line = text.splitlines()[0] if text else type(exc).__name__
+    return line if len(line) <= 500 else line[:497] + "..."
+
+
+def _stdout_closed() -> int:
+    """stdout was closed by its reader (``| head``): point it at /dev/null so that the interpreter's
+    final flush does not raise again, and end quietly."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (e.g. captured by a test)
+        pass
+    return EXIT_STDOUT_CLOSED
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Run the subcommand; every error becomes one line on stderr and an exit code."""
+    show_traceback = args.verbose >= 2 and not args.quiet
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:
+        raise
+    except SolverError as exc:
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: inconclusive: {_first_line(exc)}\n")
+        return EXIT_INCONCLUSIVE
+    except CertificateRejected as exc:
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
+        return EXIT_REFUTED
+    except VerifyError as exc:
+        if show_traceback:
+            traceback.print_exc()
+        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the last resort: a bug, not the user's input
+        if show_traceback:
+            traceback.print_exc()
+        hint = "" if show_traceback else "; run with -vv for the traceback"
+        sys.stderr.write(f"verify {args.command}: internal error ({type(exc).__name__}: {_first_line(exc)}){hint}\n")
+        return EXIT_BAD_INPUT
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``verify`` command; returns the exit code (contracts section 5, and
+    :data:`EXIT_STDOUT_CLOSED` when stdout is closed before the output is written)."""
+    loggers = [logging.getLogger(name) for name in ("verify", *SOLVER_LOGGERS)]
+    saved = [lg.level for lg in loggers]  # restored on return: main() is also called in-process
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
+        configure_logging(args.verbose, args.quiet)
+        code = _run(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's shutdown
+        return code
+    except BrokenPipeError:
+        return _stdout_closed()
+    finally:
+        for lg, lvl in zip(loggers, saved):
+            lg.setLevel(lvl)

@@ -1,0 +1,160 @@
+"""The ``report`` and ``audit`` subcommands, for :mod:`verify.cli.app` to wire in.
+
+``add_report_parser(sub)`` / ``cmd_report(args)`` and ``add_audit_parser(sub)`` / ``cmd_audit(args)``
+follow the conventions of :mod:`verify.cli.app`: ``--json`` prints one JSON object on stdout, bad input
+raises :class:`verify.errors.VerifyError` (the caller prints one line and exits 2; a certificate the
+trusted kernel rejects raises :class:`verify.errors.CertificateRejected`: exit 1, nothing written), and
+the return value is the exit code (contracts section 5). :func:`main` runs the two subcommands alone, with the
+same error handling as ``verify.cli.app.main`` (used by the tests until they are wired in).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+
+
+def _emit(obj: dict[str, Any]) -> None:
+    from verify.cli.app import _json_default
+
+    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# verify report
+# ----------------------------------------------------------------------------------------------
+def add_report_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``verify report CERT.json --out DIR`` to an argparse subparsers object."""
+    r = sub.add_parser("report", help="write the HTML certificate report (index.html + PNG figures)",
+                       description="Run the trusted kernel on the certificate, then write DIR/index.html with its "
+                                   "figures as PNG files beside it, readable offline: the summary, the kernel's verdict, "
+                                   "the paper's figures regenerated from the certificate, the error-bound proof at a "
+                                   "glance and the tightness ratio. A certificate the kernel rejects is refused (exit 1, "
+                                   "nothing written); an inconclusive one is reported as such.")
+    r.add_argument("certificate", help="certificate JSON file")
+    r.add_argument("--out", required=True, metavar="DIR", help="report directory (created; index.html and fig_*.png replaced)")
+    r.add_argument("--simulations", metavar="FILE",
+                   help="controller simulations (JSON) for the comparison section (default: DIR/../simulations.json "
+                        "when it exists; skipped otherwise)")
+    r.add_argument("--json", action="store_true", help="print one JSON object (what was written)")
+    r.set_defaults(func=cmd_report)
+    return r
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from verify.files.outpaths import check_output_dir
+    from verify.report.render import report_certificate
+
+    check_output_dir(args.out, option="--out")  # before any work: a path that cannot be written fails now
+    if args.simulations is not None:
+        from verify.files.jsonio import read_json
+
+        read_json(args.simulations, what="simulations file")  # strict: fails now, naming the file and field
+    res = report_certificate(args.certificate, args.out, simulations=args.simulations)
+    k = res.kernel or {}
+    verdict = "valid" if k.get("valid") else str(k.get("status", "inconclusive"))
+    if args.json:
+        d = res.to_dict()
+        d["verdict"] = verdict
+        _emit(d)
+    else:
+        print(f"wrote {res.index} with {len(res.figures)} figures ({', '.join(res.figures)}) in "
+              f"{res.timings.get('total', 0):.1f} s; kernel verdict: {verdict}")
+        for name, why in res.skipped.items():
+            if name != "controllers":
+                print(f"  not shown: {name}: {why}")
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------------------------------------
+# verify audit
+# ----------------------------------------------------------------------------------------------
+def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``verify audit NETWORK --model MODEL ...`` to an argparse subparsers object."""
+    a = sub.add_parser("audit", help="audit of a trained network (JSON, ONNX or torch) against a model",
+                       description="Inputs consistent with the model, regions, stable and dead neurons, exact output "
+                                   "range and Lipschitz constant over the workspace, certified epsilon with witness; "
+                                   "a claimed epsilon is proven or refuted with a re-evaluated counterexample. Exit 0: "
+                                   "no claim or the claim holds; 1: the claim is false; 2: bad input; 3: undecided.")
+    a.add_argument("network", help="network file: JSON, ONNX (.onnx) or torch (.pt/.pth)")
+    a.add_argument("--model", required=True, help="shipped model name (quad1d, aircraft) or a model folder")
+    a.add_argument("--config", help="named configuration of the model (its workspace is used)")
+    a.add_argument("--claimed-epsilon", metavar="E", help="a claimed bound of |phi_u/u_scale - network| on the workspace")
+    a.add_argument("--gain", metavar="NAME", help="gain preset: also the largest certified level and the tightness ratio")
+    a.add_argument("--time-limit", type=float, default=120.0, metavar="S",
+                   help="seconds for deciding the claim (default 120); running out is undecided (exit 3)")
+    a.add_argument("--report", metavar="DIR", help="also write an HTML report (with --gain: of the certificate, "
+                                                    "written beside it as certificate.json) and audit.json")
+    a.add_argument("--allow-pickle", action="store_true",
+                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=cmd_audit)
+    return a
+
+
+def _audit_command(args: argparse.Namespace) -> str:
+    parts = ["verify", "audit", str(args.network), "--model", str(args.model)]
+    for flag, val in (("--config", args.config), ("--claimed-epsilon", args.claimed_epsilon), ("--gain", args.gain),
+                      ("--report", args.report)):
+        if val is not None:
+            parts += [flag, str(val)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    from verify.audit.core import audit_network
+    from verify.files.outpaths import check_output_dir
+
+    if args.report:
+        check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
+    res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
+                        gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle)
+    out = res.to_dict()
+    if args.report:
+        out["report"] = _write_audit_report(res, out, args)
+    if args.json:
+        _emit(out)
+    else:
+        for line in res.lines():
+            print(line)
+        if args.report:
+            print(f"wrote {out['report']}")
+    return res.exit_code
+
+
+def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespace) -> str:
+    from verify.report.data import subject_from_audit, subject_from_certificate
+    from verify.report.render import display_path, write_report
+
+    out_dir = Path(args.report)
+    files = {"audit.json": json.dumps(audit, indent=1) + "\n"}
+    cmd = _audit_command(args)
+    if res.level is not None and res.level.certificate:
+        cert = dict(res.level.certificate)
+        text = json.dumps(cert, indent=1, sort_keys=True) + "\n"
+        files["certificate.json"] = text
+        subject = subject_from_certificate(json.loads(text), source="certificate.json",
+                                           path=display_path(out_dir / "certificate.json"))
+        result = write_report(subject, out_dir, cert_text=text, audit=audit, audit_command=cmd, extra_files=files,
+                              title=f"Audit report: {Path(str(args.network)).name} against {res.model}",
+                              ray=res.level.ray)
+    else:
+        subject = subject_from_audit(res)
+        result = write_report(subject, out_dir, cert_text=None, audit=audit, audit_command=cmd, extra_files=files,
+                              title=f"Audit report: {Path(str(args.network)).name} against {res.model}")
+    return str(result.index)
+
+
+# ----------------------------------------------------------------------------------------------
+def main(argv: Sequence[str] | None = None) -> int:
+    """``verify.cli.app.main`` (the one entry point, with its error handling and exit codes)."""
+    from verify.cli.app import main as verify_main
+
+    return verify_main(argv)

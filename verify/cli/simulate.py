@@ -1,0 +1,183 @@
+"""``verify simulate``: the closed-loop simulation subcommand (wired into :mod:`verify.cli.app`).
+
+``verify simulate MODEL --controller clf|erg|fmpc|qmpc --case 1|2 [--json] [--dt S] [--t-final S]
+[--certificate F] [--horizon N] [--step H] [--x0 X ...] [--trace]``
+
+Exit codes (contracts section 5): 0 ran within the input bound; 1 the certificate is rejected by the
+trusted kernel (one line on stderr naming the file and the failed link; nothing on stdout), or the
+simulated inputs violate ``|u| <= u_bar`` (the output says so: ``"constraint_ok": false``); 2 bad input;
+3 the controller is not applicable from this state or with this certificate (``"applicable": false``
+and the reason; e.g. a certificate the kernel finds inconclusive or refuted).
+
+The certificate's status is the kernel's verdict: every certificate is checked by
+:meth:`verify.control.base.CertificateData.load` before a controller is built on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+__all__ = ["add_simulate_parser", "cmd_simulate", "main"]
+
+EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE = 0, 1, 2, 3
+#: Largest number of simulation steps (t_final / dt); every step's state is allocated up front.
+MAX_STEPS = 1_000_000
+#: Largest MPC horizon (intervals) accepted on the command line.
+MAX_HORIZON = 10_000
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+    if not 1 <= v <= MAX_HORIZON:
+        raise argparse.ArgumentTypeError(f"expected an integer in 1..{MAX_HORIZON}, found {text!r}")
+    return v
+
+
+def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add the ``simulate`` subparser to ``sub`` (an argparse subparsers object)."""
+    from verify.control.constants import CONTROLLERS, DEFAULT_DT, DEFAULT_MPC_STEP, DEFAULT_T_FINAL
+
+    s = sub.add_parser(
+        "simulate", help="closed-loop simulation on the true nonlinear plant, with controller timing",
+        description="Closed-loop simulation (zero-order hold, true nonlinear plant integrated by DOP853) "
+                    "with the controller time per step (time.perf_counter, plant excluded).",
+    )
+    s.add_argument("model", help="shipped model name (quad1d) or a model folder")
+    s.add_argument("--controller", required=True, choices=CONTROLLERS, help="CLF-QP, reference governor, flatness MPC, quasi-infinite MPC")
+    s.add_argument("--case", type=int, choices=(1, 2), help="paper scenario: x(0) of case 1 or 2")
+    s.add_argument("--x0", nargs="+", type=float, metavar="X", help="initial state instead of --case")
+    s.add_argument("--dt", type=_positive, default=DEFAULT_DT, help=f"sample (zero-order-hold) period in s (default {DEFAULT_DT})")
+    s.add_argument("--t-final", type=_positive, default=None,
+                   help="final time in s (default: " + ", ".join(f"case {k}: {v:g}" for k, v in DEFAULT_T_FINAL.items()) + ")")
+    s.add_argument("--certificate", metavar="F", help="certificate file, checked by the trusted kernel before use (default: proofs/MODEL.json; "
+                        "FMPC: proofs/MODEL_fmpc.json; qMPC uses none)")
+    s.add_argument("--horizon", type=_positive_int, metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
+    s.add_argument("--step", type=_positive, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
+    s.add_argument("--trace", action="store_true", help="with --json: include per-step controller diagnostics")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_simulate)
+    return s
+
+
+def _emit(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False, default=_default) + "\n")
+
+
+def _default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _finite(obj: Any) -> Any:
+    """NaN/inf (not JSON) as null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run ``verify simulate``; returns the exit code."""
+    from verify.cli.app import Progress
+    from verify.errors import InputError
+    from verify.model import load_model
+    from verify.control.base import NotApplicableError
+    from verify.control.constants import DEFAULT_T_FINAL
+    from verify.control.simulate import run
+
+    if args.case is None and args.x0 is None:
+        raise InputError("simulate: give --case 1|2 or --x0")
+    t_final = args.t_final if args.t_final is not None else DEFAULT_T_FINAL.get(args.case, max(DEFAULT_T_FINAL.values()))
+    if t_final / args.dt > MAX_STEPS:  # memory for every step is allocated up front: refuse, do not hang
+        raise InputError(f"--dt {args.dt:g}, --t-final {t_final:g}: {t_final / args.dt:.3g} steps, more than the "
+                         f"limit of {MAX_STEPS}")
+    model = load_model(args.model)
+    x0 = tuple(args.x0) if args.x0 is not None else None
+    if x0 is not None and (len(x0) != model.n or not all(math.isfinite(v) for v in x0)):
+        raise InputError(f"--x0: expected {model.n} finite numbers ({', '.join(model.state_names)}), found {list(x0)}")
+    label = f"simulate {args.controller}" + (f" case {args.case}" if args.case else "")
+    bar = Progress(label)
+    try:
+        res = run(model, args.controller, case=args.case if x0 is None else None, x0=x0, dt=args.dt,
+                  t_final=args.t_final, certificate=args.certificate, horizon=args.horizon,
+                  step=args.step, progress=bar)
+    except NotApplicableError as exc:
+        out = {"applicable": False, "controller": args.controller, "case": args.case, "reason": exc.reason}
+        if args.json:
+            _emit(out)
+        else:
+            print(f"{args.controller}: not applicable: {exc.reason}")
+        return EXIT_NOT_APPLICABLE
+    bar.close()
+    d = res.to_dict(include_trace=bool(args.trace))
+    d["case"] = args.case if x0 is None else None
+    d["model"] = model.name
+    code = EXIT_OK if res.constraint_ok else EXIT_INVALID
+    if not res.constraint_ok:
+        sys.stderr.write(f"verify simulate: input bound violated: |u| > {res.u_bar:g} at {d['violations']} of "
+                         f"{d['steps']} steps (max |u| {d['max_abs_u']:.6g})\n")
+    if args.json:
+        _emit(_finite(d))
+        return code
+    c = d["compute_ms"]
+    st = d["settings"]
+    horizon = f", horizon N = {st['horizon_steps']} x {st['prediction_step_s']:g} s" if "horizon_steps" in st else ""
+    print(f"{args.controller} on {model.name}" + (f" case {args.case}" if d["case"] else f" from x0 = {list(x0 or ())}")
+          + f": {d['steps']} steps of {res.dt:g} s{horizon}")
+    print(f"  compute time per step: mean {c['mean']:.4f} ms, max {c['max']:.4f} ms (first {c['first']:.4f} ms)")
+    print(f"  constraint |u| <= {res.u_bar:g}: {'ok' if res.constraint_ok else 'VIOLATED'} (max |u| {d['max_abs_u']:.6g})")
+    print(f"  converged (||x(T)||inf <= 0.05 ||x(0)||inf): {'yes' if res.converged else 'no'} "
+          f"(||x(T)||inf = {d['final_inf_norm']:.3g})")
+    return code
+
+
+def main(argv: Any = None) -> int:
+    """Stand-alone entry (``python -m verify.cli.simulate MODEL ...``), with the exit-code mapping of
+    :func:`verify.cli.app.main`; used by the tests until ``simulate`` is wired into :mod:`verify.cli.app`."""
+    from verify.cli.app import _Parser
+    from verify.errors import CertificateRejected, SolverError, VerifyError
+
+    p = _Parser(prog="verify")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    add_simulate_parser(sub)
+    args = p.parse_args(["simulate", *(sys.argv[1:] if argv is None else list(argv))])
+    try:
+        return int(args.func(args))
+    except SolverError as exc:
+        sys.stderr.write(f"verify simulate: inconclusive: {str(exc).splitlines()[0]}\n")
+        return EXIT_NOT_APPLICABLE
+    except CertificateRejected as exc:
+        sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0]}\n")
+        return EXIT_INVALID
+    except VerifyError as exc:
+        sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}\n")
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
