@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from verify.errors import InputError
+from verify.numeric.exact import is_terminating, decimal_string, exact_string
 from verify.numeric.limits import (
     MAX_EXACT_BITS,
     MAX_EXPR_CHARS,
@@ -66,15 +67,6 @@ def _clip(text: str) -> str:
     return text if len(text) <= _CLIP else text[: _CLIP - 3] + "..."
 
 
-def _is_terminating(v: Fraction) -> bool:
-    """True when v has a finite decimal expansion (denominator 2^a 5^b)."""
-    d = v.denominator
-    for p in (2, 5):
-        while d % p == 0:
-            d //= p
-    return d == 1
-
-
 # --------------------------------------------------------------------------------------------
 # Tree
 # --------------------------------------------------------------------------------------------
@@ -87,7 +79,7 @@ class Num:
     def __post_init__(self) -> None:
         v = Fraction(self.value)
         object.__setattr__(self, "value", v)
-        if v < 0 or not _is_terminating(v):
+        if v < 0 or not is_terminating(v):
             raise ValueError(f"Num holds non-negative terminating decimals only, got {v}")
 
     def __str__(self) -> str:
@@ -193,29 +185,8 @@ def num(value: Fraction | int | str) -> Expr:
     value is not a terminating decimal."""
     v = Fraction(value)
     mag = abs(v)
-    e: Expr = Num(mag) if _is_terminating(mag) else Div(Num(Fraction(mag.numerator)), Num(Fraction(mag.denominator)))
+    e: Expr = Num(mag) if is_terminating(mag) else Div(Num(Fraction(mag.numerator)), Num(Fraction(mag.denominator)))
     return Neg(e) if v < 0 else e
-
-
-def decimal_string(v: Fraction) -> str:
-    """Exact decimal spelling of a terminating decimal (``Fraction(3, 10)`` -> ``"0.3"``)."""
-    if not _is_terminating(abs(v)):
-        raise ValueError(f"{v} is not a terminating decimal")
-    sign = "-" if v < 0 else ""
-    v = abs(v)
-    k = 0
-    while (v * 10**k).denominator != 1:
-        k += 1
-    digits = str((v * 10**k).numerator)
-    if k == 0:
-        return sign + digits
-    digits = digits.rjust(k + 1, "0")
-    return f"{sign}{digits[:-k]}.{digits[-k:]}"
-
-
-def exact_string(v: Fraction) -> str:
-    """Decimal spelling if terminating, else ``"p/q"`` (the contract's exact-ratio form)."""
-    return decimal_string(v) if _is_terminating(abs(v)) else f"{v.numerator}/{v.denominator}"
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,12 +1,41 @@
 """Exact numbers in text: the decimal (or ``"p/q"``) spelling of a rational, used wherever a
-certificate or a result states an exact value. The spelling is the model grammar's own
-(:func:`verify.model.expr.exact_string`), so that expressions and data read back identically."""
+certificate, a result or an expression states an exact value (the model grammar spells its
+constants with :func:`exact_string`, so expressions and data read back identically)."""
 
 from __future__ import annotations
 
 from fractions import Fraction
 
-from verify.model.expr import exact_string
+
+def is_terminating(v: Fraction) -> bool:
+    """True when v has a finite decimal expansion (denominator 2^a 5^b)."""
+    d = v.denominator
+    for p in (2, 5):
+        while d % p == 0:
+            d //= p
+    return d == 1
+
+
+def decimal_string(v: Fraction) -> str:
+    """Exact decimal spelling of a terminating decimal (``Fraction(3, 10)`` -> ``"0.3"``)."""
+    if not is_terminating(abs(v)):
+        raise ValueError(f"{v} is not a terminating decimal")
+    sign = "-" if v < 0 else ""
+    v = abs(v)
+    k = 0
+    while (v * 10**k).denominator != 1:
+        k += 1
+    digits = str((v * 10**k).numerator)
+    if k == 0:
+        return sign + digits
+    digits = digits.rjust(k + 1, "0")
+    return f"{sign}{digits[:-k]}.{digits[-k:]}"
+
+
+def exact_string(v: Fraction) -> str:
+    """Decimal spelling if terminating, else ``"p/q"`` (the contract's exact-ratio form)."""
+    return decimal_string(v) if is_terminating(abs(v)) else f"{v.numerator}/{v.denominator}"
+
 
 
 def exact_str(x: Fraction | int | str) -> str:
