@@ -1,10 +1,10 @@
 """The paper's Fig. AirCraftMultigains: invariant ellipsoids of the aircraft model for several LMI gains.
 
 For the aircraft longitudinal model with its shipped network (``models/aircraft/network.json``):
-the certified epsilon (:func:`verify.epsilon.core.certify_epsilon`, once), then for every LMI preset
+the certified epsilon (:func:`verify.epsilon.certify_epsilon`, once), then for every LMI preset
 of ``models/aircraft/gains.toml`` (``lmi_k0.01``, ``lmi_k0.1``, ``lmi_k0.5``, ``lmi_k1``: eq:LMIGainPara
-with max log det Upsilon, checked equal to :func:`verify.gains.core.lmi_gain`) the level by per-region
-QPs (:func:`verify.level.core.level_qp`), cross-checked by the MIQP (:func:`verify.level.core.level_miqp`),
+with max log det Upsilon, checked equal to :func:`verify.gains.lmi_gain`) the level by per-region
+QPs (:func:`verify.level.qp.level_qp`), cross-checked by the MIQP (:func:`verify.level.miqp.level_miqp`),
 the active piece, and the ellipsoid's area ``pi c / sqrt(det P)`` (2-D volume) and extents
 ``sqrt(c (P^-1)_ii)``. These are the floating-point levels of the pipeline's step 3, before the
 back-off and the proof (``verify certify aircraft --gain NAME`` makes a certificate).
@@ -35,9 +35,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from verify.epsilon.core import certify_epsilon
-from verify.gains.core import list_gains, lmi_gain, load_gain
-from verify.level.core import LevelProblem, level_miqp, level_qp
+from verify.epsilon import certify_epsilon
+from verify.gains import list_gains, lmi_gain, load_gain
+from verify.level import LevelProblem, level_miqp, level_qp
 from verify.model import load_model
 from verify.network import load_network
 

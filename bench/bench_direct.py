@@ -1,9 +1,9 @@
 """Benchmark: the direct baseline (rigorous branch and bound on phi_u, no network) against ray casting.
 
 For a model and gain (default Quad1D with ``paper_clf``): the ray-cast limit (an upper estimate of
-the exact-constraint level), then :func:`verify.direct.core.direct_level` at each requested relative
+the exact-constraint level), then :func:`verify.direct.direct_level` at each requested relative
 tolerance: certified level (proven), refuted level (proven counterexample), ratio certified /
-ray-cast, boxes, leaves, seconds; and the replay of the tree (:func:`verify.direct.core.check_direct_tree`).
+ray-cast, boxes, leaves, seconds; and the replay of the tree (:func:`verify.direct.replay_direct_tree`).
 
 Usage::
 
@@ -24,8 +24,8 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from verify.direct.core import check_direct_tree, direct_level, ray_cast_limit
-from verify.gains.core import load_gain
+from verify.direct import direct_level, ray_cast_limit, replay_direct_tree
+from verify.gains import load_gain
 from verify.model import load_model
 
 
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['seconds']:.2f} s (ray cast excluded)")
             if not args.no_replay:
                 t = time.perf_counter()
-                check_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree,
+                replay_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree,
                                   res.leaf_kinds)
                 row["replay_seconds"] = time.perf_counter() - t
                 print(f"    replay of the tree: accepted, {row['replay_seconds']:.2f} s")

@@ -1,8 +1,8 @@
 """Benchmark: certified epsilon (box tree), the kernel's check of that tree, and the MILP second pass.
 
-For each model with a network: :func:`verify.epsilon.core.certify_epsilon` (leaves, seconds, ratio
+For each model with a network: :func:`verify.epsilon.certify_epsilon` (leaves, seconds, ratio
 epsilon / witness), the trusted kernel's ``check_error_bound`` on the tree (seconds, after a JSON
-round trip, as a certificate is read), and optionally :func:`verify.epsilon.core.search_error_counterexample`
+round trip, as a certificate is read), and optionally :func:`verify.epsilon.search_error_counterexample`
 for a claim of epsilon x 1.05 (expected: verified) and of the witness x 0.99 (expected: refuted).
 
 Usage::
@@ -25,7 +25,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from verify.epsilon.core import (  # noqa: E402
+from verify.epsilon import (  # noqa: E402
     EpsilonResult,
     certify_epsilon,
     search_error_counterexample,
@@ -36,8 +36,8 @@ from verify.network import ReluNetwork, load_network  # noqa: E402
 
 def kernel_check(model: Any, net: ReluNetwork, res: EpsilonResult) -> tuple[float, int, str]:
     """The trusted kernel's public error-bound check (:func:`verify.check.check_error_bound`) on the
-    claim document of :func:`verify.audit.core.error_bound_claim`, after a JSON round trip (as a file is read)."""
-    from verify.audit.core import kernel_check_epsilon
+    claim document of :func:`verify.audit.error_bound_claim`, after a JSON round trip (as a file is read)."""
+    from verify.audit import kernel_check_epsilon
     from verify.check import CheckFailure
 
     try:

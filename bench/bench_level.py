@@ -44,8 +44,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from verify.errors import SolverError
-from verify.gains.core import brunovsky
-from verify.level.core import LevelProblem, LevelResult, level_miqp, level_qp, workspace_faces
+from verify.gains import brunovsky
+from verify.level import LevelProblem, LevelResult, level_miqp, level_qp, workspace_faces
 from verify.solvers import qp as qp_module
 from verify.network import ReluNetwork
 from verify.regions import enumerate_regions
@@ -136,7 +136,7 @@ def scip_level(problem: LevelProblem, time_limit: float) -> tuple[float, float] 
         import pyscipopt
     except ImportError:
         return None
-    from verify.bounds.core import interval_bounds
+    from verify.bounds import interval_bounds
 
     t0 = time.perf_counter()
     net, T, P, beta = problem.network, problem.T, problem.P, problem.bound

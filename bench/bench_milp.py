@@ -1,6 +1,6 @@
 """Benchmark: exact MILP maximum of a ReLU net over [-1, 1]^4, ours against an OMLT-style baseline.
 
-Ours: LP-tightened neuron bounds (verify.bounds.core.lp_tightened_bounds), stable neurons without
+Ours: LP-tightened neuron bounds (verify.bounds.lp.lp_tightened_bounds), stable neurons without
 binaries, and the objective-aware reduction of the last hidden layer (verify.encoding.bigm).
 Baseline (built here, in the manner of OMLT's ReluBigMFormulation, not OMLT's code): interval
 bounds only, a binary for every hidden neuron. Both through the same HiGHS wrapper with
@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pyomo.environ as pyo
 
-from verify.bounds.core import interval_bounds, lp_tightened_bounds
+from verify.bounds import interval_bounds, lp_tightened_bounds
 from verify.encoding.extremes import ExtremeResult, network_extreme
 from verify.solvers.highs import SolveResult, solve_model
 from verify.network import ReluNetwork

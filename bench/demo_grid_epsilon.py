@@ -4,7 +4,7 @@ The paper estimates epsilon as the largest error on a uniform grid. That is a *l
 sup |phi_u/u_scale - N| over the workspace, not a bound. For each shipped model with a network
 this prints, for several grids, the grid estimate (endpoint grids, as ``linspace``, and
 cell-centred grids, which contain no boundary point), next to the certified epsilon
-(:func:`verify.epsilon.core.certify_epsilon`) and the witness. Where a grid falls below the witness
+(:func:`verify.epsilon.certify_epsilon`) and the witness. Where a grid falls below the witness
 it shows the point the grid misses, and the grid (points per input, spacing) at which the grid point
 nearest the witness first reaches 99 % of the witness value.
 
@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from verify.epsilon.core import certify_epsilon, grid_estimate, point_error  # noqa: E402
+from verify.epsilon import certify_epsilon, grid_estimate, point_error  # noqa: E402
 from verify.model import load_model  # noqa: E402
 from verify.network import ReluNetwork, load_network  # noqa: E402
 

@@ -3,7 +3,7 @@
 How close is the certified level to the largest level the exact input constraint allows?
 
 ``limit``
-    the exact-constraint limit, estimated by ray casting on phi_u (:func:`verify.direct.core.ray_cast_limit`):
+    the exact-constraint limit, estimated by ray casting on phi_u (:func:`verify.direct.ray_cast_limit`):
     an *upper* estimate of the largest c with |phi_u(z, Kz)| <= u_bar on E(P, c).
 ``paper``
     the paper's level 0.4329 (set by its smaller workspace face |z2| <= 1.5).
@@ -11,7 +11,7 @@ How close is the certified level to the largest level the exact input constraint
     the certified level of the pipeline (:func:`verify.certify.pipeline.certify_model`; the certificate's
     ``level``, i.e. after the back-off), with its timings.
 ``ours (direct)``
-    the rigorous direct baseline on phi_u, no network (:func:`verify.direct.core.direct_level`,
+    the rigorous direct baseline on phi_u, no network (:func:`verify.direct.direct_level`,
     ``rel_tol = 1e-3``): what the exact constraint itself certifies.
 
 Then what limits the network-based level: the certified epsilon, the level of the same network
@@ -39,9 +39,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from verify.direct.core import direct_level, ray_cast_limit
-from verify.gains.core import load_gain
-from verify.level.core import LevelProblem, LevelResult, level_qp
+from verify.direct import direct_level, ray_cast_limit
+from verify.gains import load_gain
+from verify.level import LevelProblem, LevelResult, level_qp
 from verify.model import load_model
 from verify.network import load_network
 from verify.certify.pipeline import certify_model

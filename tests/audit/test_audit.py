@@ -12,11 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from verify.audit.core import audit_network, network_facts
+from verify.audit import audit_network, network_facts
 from verify.errors import InputError
 from verify.model import load_model
 from verify.network import ReluNetwork, load_network, save_network
-from verify.cli.report import main
+from verify.cli.app import main
 
 from tests.strategies import boxes, networks
 
@@ -257,9 +257,9 @@ def test_network_facts_agree_with_sampling(data: st.DataObject) -> None:
 def test_the_claim_is_checked_by_the_kernels_public_error_bound_check(paper_model, paper_net) -> None:  # type: ignore[no-untyped-def]
     """The audit's epsilon proof goes through ``check_error_bound`` on a plain claim document (no dummy
     gain, no level-0 certificate, no kernel internals); a false claim on the same tree fails its link."""
-    from verify.audit.core import error_bound_claim, kernel_check_epsilon
+    from verify.audit import error_bound_claim, kernel_check_epsilon
     from verify.check import CheckFailure
-    from verify.epsilon.core import certify_epsilon
+    from verify.epsilon import certify_epsilon
 
     eps = certify_epsilon(paper_model, paper_net)
     doc = error_bound_claim(paper_model, paper_net, eps.epsilon, eps.tree)

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from tests.strategies import boxes, networks
-from verify.bounds.core import (
+from verify.bounds import (
     NeuronBounds,
     check_box,
     interval_bounds,
@@ -155,7 +155,9 @@ def test_milp_tightening_is_enclosed_and_sound() -> None:
                       (rng.normal(size=6), rng.normal(size=4), rng.normal(size=1)))
     lo, hi = -np.ones(2), np.ones(2)
     lb = lp_tightened_bounds(net, lo, hi)
-    mb = lp_tightened_bounds(net, lo, hi, milp_time_limit=10.0)
+    from verify.encoding.extremes import milp_tightened_bounds
+
+    mb = milp_tightened_bounds(net, lb, time_limit=10.0)
     assert mb.method == "milp"
     assert_encloses(lb, mb)
     X = sample_points(lo, hi, 20000)
@@ -204,7 +206,7 @@ def test_safe_lp_bound_is_valid_for_any_duals(data: st.DataObject, m: int, n: in
 
 
 def test_safe_lp_bound_with_optimal_duals_is_tight() -> None:
-    from verify.solvers.highs import HighsLP
+    from verify.solvers.lp import HighsLP
 
     rng = np.random.default_rng(1)
     A = rng.normal(size=(6, 4))
@@ -229,12 +231,12 @@ def test_safe_lp_bound_needs_finite_column_bounds() -> None:
 
 
 def test_infeasibility_is_trusted_only_with_a_checked_farkas_ray() -> None:
-    from verify.bounds.core import _bigm_relaxation, _infeasible_proven
-    from verify.solvers.highs import HighsLP
+    from verify.bounds.lp import bigm_relaxation, infeasible_proven
+    from verify.solvers.lp import HighsLP
 
     net = _two_layer()
     b = interval_bounds(net, [-1, -1], [1, 1])
-    rel = _bigm_relaxation(net, b, 1)
+    rel = bigm_relaxation(net, b, 1)
     lp = HighsLP(rel.A, rel.row_lower, rel.row_upper, rel.col_lower, rel.col_upper)
     # force an unstable neuron active (delta = 1) with its pre-activation <= l/2 < 0: infeasible
     i = 0
@@ -243,11 +245,11 @@ def test_infeasibility_is_trusted_only_with_a_checked_farkas_ray() -> None:
     cu[rel.zhat_of_z[i]] = cl[rel.zhat_of_z[i]] / 2
     res = lp.solve(np.zeros(rel.A.shape[1]), col_lower=cl, col_upper=cu)
     assert res.status == "infeasible"
-    assert _infeasible_proven(rel, cl, cu, res.farkas)
-    assert not _infeasible_proven(rel, cl, cu, None)
-    assert not _infeasible_proven(rel, cl, cu, np.random.default_rng(0).normal(size=rel.row_lower.size) * 1e-3)
+    assert infeasible_proven(rel, cl, cu, res.farkas)
+    assert not infeasible_proven(rel, cl, cu, None)
+    assert not infeasible_proven(rel, cl, cu, np.random.default_rng(0).normal(size=rel.row_lower.size) * 1e-3)
     # the same ray proves nothing about the unrestricted (feasible) LP
-    assert not _infeasible_proven(rel, rel.col_lower, rel.col_upper, res.farkas)
+    assert not infeasible_proven(rel, rel.col_lower, rel.col_upper, res.farkas)
 
 
 # --- fallbacks: an LP that fails or lies never yields an unsound bound ------------------------
@@ -357,8 +359,12 @@ def test_option_errors() -> None:
         lp_tightened_bounds(net, *box, pad=-1e-7)
     with pytest.raises(InputError, match="split_budget: expected a positive integer"):
         lp_tightened_bounds(net, *box, split_budget=0)
-    with pytest.raises(InputError, match="milp_node_limit: expected a positive integer"):
-        lp_tightened_bounds(net, *box, milp_node_limit=2.5)  # type: ignore[arg-type]
+    from verify.encoding.extremes import milp_tightened_bounds
+
+    with pytest.raises(InputError, match="node_limit: expected a positive integer"):
+        milp_tightened_bounds(net, interval_bounds(net, *box), node_limit=2.5)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="time_limit: expected a positive number"):
+        milp_tightened_bounds(net, interval_bounds(net, *box), time_limit=0)
     with pytest.raises(InputError, match="lp_time_limit: expected a positive number"):
         lp_tightened_bounds(net, *box, lp_time_limit=0)
     with pytest.raises(InputError, match="stable_tol"):

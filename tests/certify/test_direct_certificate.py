@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from verify.check import CheckFailure, check_certificate, load_exact
-from verify.certify.direct import _leaf_boxes, certify_direct_model, direct_proof
+from verify.certify.boxtree import decode_box_tree
+from verify.certify.direct import certify_direct_model, direct_proof
 from verify.errors import InputError
-from verify.gains.core import load_gain
+from verify.gains import load_gain
 from verify.model import load_model
 
 #: A coarse gap keeps the branch and bound to a few seconds (about 1400 leaves).
@@ -53,7 +54,8 @@ def leaf_boxes(cert: dict[str, Any]) -> list[tuple[int, np.ndarray, np.ndarray]]
     root = cert["proof"]["direct_root"]
     lo, hi = (np.array([float(Fraction(x)) for x in root[k]]) for k in ("lower", "upper"))
     pos = [i for i, t in enumerate(ints) if t == -1]
-    return [(p, a, b) for p, (a, b) in zip(pos, _leaf_boxes(ints, lo, hi))]
+    boxes = decode_box_tree(ints, lo, hi)
+    return [(p, a, b) for p, a, b in zip(pos, boxes.lower, boxes.upper)]
 
 
 # ------------------------------------------------------------------------------------------------

@@ -161,9 +161,9 @@ def test_shrunken_big_m_is_caught(monkeypatch: pytest.MonkeyPatch, network_bound
     overstates the level: the two methods disagree, and a certificate at that level fails."""
     import numpy as np
 
-    import verify.level.core as level_mod
-    from verify.gains.core import load_gain
-    from verify.level.core import LevelProblem, level_miqp, level_qp
+    import verify.level.miqp as level_mod
+    from verify.gains import load_gain
+    from verify.level import LevelProblem, level_miqp, level_qp
     from verify.model import load_model
     from verify.network import load_network
 
@@ -174,12 +174,12 @@ def test_shrunken_big_m_is_caught(monkeypatch: pytest.MonkeyPatch, network_bound
     pb = LevelProblem(network=net, lower=lo, upper=hi, A=m.A, B=m.B, K=g.K, P=g.P, kappa=g.kappa,
                       epsilon=float(Fraction(network_bound["epsilon"])), u_bar=m.u_bar, u_scale=m.u_scale)
     true = level_qp(pb).level
-    real = level_mod._layer_bounds
+    real = level_mod.layer_bounds
 
     def shrunk(problem: Any, cap: float) -> Any:
         return [(0.3 * l, 0.3 * u) for l, u in real(problem, cap)]
 
-    monkeypatch.setattr(level_mod, "_layer_bounds", shrunk)
+    monkeypatch.setattr(level_mod, "layer_bounds", shrunk)
     wrong = level_miqp(pb).level
     assert wrong > true * (1 + 1e-6)
     bad = copy.deepcopy(network_bound)

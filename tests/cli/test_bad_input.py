@@ -521,7 +521,7 @@ def test_train_checks_out_before_training(tmp_path: Path, capsys: pytest.Capture
 def test_report_and_audit_check_their_directory_first(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     _forbid(monkeypatch, "verify.report.render.report_certificate")
-    _forbid(monkeypatch, "verify.audit.core.audit_network")
+    _forbid(monkeypatch, "verify.audit.audit_network")
     afile = tmp_path / "afile"
     afile.write_text("x")
     rc, _, err = run(capsys, "report", str(CERT), "--out", str(afile))
@@ -641,7 +641,7 @@ def test_log_levels_keep_solvers_quiet_below_vv() -> None:
                                              (3, False, logging.DEBUG, logging.DEBUG),
                                              (2, True, logging.ERROR, logging.ERROR)]:
             cli.configure_logging(verbose, quiet)
-            assert logging.getLogger("verify.epsilon.core").getEffectiveLevel() == mine
+            assert logging.getLogger("verify.epsilon.certify").getEffectiveLevel() == mine
             for name in ("pyomo.contrib.appsi.solvers.highs", "pyomo.core", "highspy"):
                 assert logging.getLogger(name).getEffectiveLevel() == solver, (verbose, name)
     finally:

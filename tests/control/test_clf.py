@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from verify.control import CLFController, NotApplicableError, run
 from verify.control.clf import PAPER_K_LQR
-from verify.gains.core import load_gain
+from verify.gains import load_gain
 
 DT = 0.02
 SAMPLING_TOL_REL = 0.1 * DT

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from verify.control._compile import scalar_function, to_casadi
+from verify.control.codegen import scalar_function, to_casadi
 from verify.control.base import FastModel
 from verify.errors import DomainError
 from verify.model import parse

@@ -30,8 +30,9 @@ def reference_step(model, cert, x, r, *, dt=0.02, lam=20.0, eta=0.2, r_d=0.0):
     e1 = np.eye(3)[0]
     d = z - r * e1
     D = max(lam * (c - d @ P @ d), 0.0)
-    sol = solve_ivp(lambda t, y: [(r_d - y[0]) / max(abs(r_d - y[0]), eta) * D], (0, dt), [r],
-                    method="DOP853", rtol=1e-12, atol=1e-14)
+    with np.errstate(invalid="ignore"):  # DOP853's error norm is 0/0 for r within 1e-160 of r_d
+        sol = solve_ivp(lambda t, y: [(r_d - y[0]) / max(abs(r_d - y[0]), eta) * D], (0, dt), [r],
+                        method="DOP853", rtol=1e-12, atol=1e-14)
     r_new = float(sol.y[0, -1])
     u = float(model.phi_u(z, K @ (z - r_new * e1)))
     return u, r_new
@@ -52,6 +53,12 @@ def test_kernel_matches_reference(x, r):
     u_ref, r_ref = reference_step(model, cert, x, r)
     assert erg.r == pytest.approx(r_ref, abs=1e-9)
     assert u == pytest.approx(u_ref, rel=1e-9, abs=1e-12)
+
+
+def test_kernel_matches_reference_next_to_the_target_reference() -> None:
+    """Shrunk hypothesis example: r a tiny non-zero distance from r_d = 0 (the reference's
+    integrator divided 0 by 0 there)."""
+    test_kernel_matches_reference.hypothesis.inner_test(x=(0.0, 0.0, 0.0), r=1.1058196429820766e-173)
 
 
 def test_initial_reference_minimises_the_margin(quad1d, clf_cert):

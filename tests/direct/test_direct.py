@@ -14,17 +14,17 @@ import numpy as np
 import pytest
 from flint import ctx
 
-from verify.direct.core import (
+from verify.direct import (
     LEAF_KINDS,
     DirectResult,
     RayCastResult,
     certify_direct,
-    check_direct_tree,
     direct_level,
     ray_cast_limit,
+    replay_direct_tree,
 )
 from verify.errors import InputError, Verdict
-from verify.gains.core import Gain, load_gain
+from verify.gains import Gain, load_gain
 from verify.model import FlatModel, Interval, eval_interval, load_model
 from verify.model.spec import FLAT_INPUT
 
@@ -123,7 +123,7 @@ def test_counterexample_reevaluates(result: DirectResult, quad: tuple[FlatModel,
 
 def test_tree_replays(result: DirectResult, quad: tuple[FlatModel, Gain]) -> None:
     model, gain = quad
-    leaves = check_direct_tree(model, gain, result.certified_level, result.root_lower, result.root_upper,
+    leaves = replay_direct_tree(model, gain, result.certified_level, result.root_lower, result.root_upper,
                                result.tree, result.leaf_kinds)
     assert leaves == result.leaves
 
@@ -132,21 +132,21 @@ def test_perturbed_tree_rejected(result: DirectResult, quad: tuple[FlatModel, Ga
     model, gain = quad
     args = (result.root_lower, result.root_upper)
     with pytest.raises(InputError, match="ends before"):
-        check_direct_tree(model, gain, result.certified_level, *args, result.tree[:-1], result.leaf_kinds)
+        replay_direct_tree(model, gain, result.certified_level, *args, result.tree[:-1], result.leaf_kinds)
     with pytest.raises(InputError, match="more kinds than leaves"):
-        check_direct_tree(model, gain, result.certified_level, *args, result.tree, result.leaf_kinds + ("inside",))
+        replay_direct_tree(model, gain, result.certified_level, *args, result.tree, result.leaf_kinds + ("inside",))
     with pytest.raises(InputError, match="expected one of"):
-        check_direct_tree(model, gain, result.certified_level, *args, result.tree,
+        replay_direct_tree(model, gain, result.certified_level, *args, result.tree,
                           ("bogus",) + result.leaf_kinds[1:])
     with pytest.raises(InputError, match="split dimension"):
-        check_direct_tree(model, gain, result.certified_level, *args, (7,) + result.tree[1:], result.leaf_kinds)
+        replay_direct_tree(model, gain, result.certified_level, *args, (7,) + result.tree[1:], result.leaf_kinds)
     # the same tree at the refuted level must fail (a counterexample lies in E(P, refuted))
     with pytest.raises(InputError, match="leaf|root"):
-        check_direct_tree(model, gain, result.refuted_level, *args, result.tree, result.leaf_kinds)
+        replay_direct_tree(model, gain, result.refuted_level, *args, result.tree, result.leaf_kinds)
     # every 'outside' leaf flipped to 'inside' is caught somewhere
     flipped = tuple("inside" if k == "outside" else k for k in result.leaf_kinds)
     with pytest.raises(InputError, match="'inside' box"):
-        check_direct_tree(model, gain, result.certified_level, *args, result.tree, flipped)
+        replay_direct_tree(model, gain, result.certified_level, *args, result.tree, flipped)
 
 
 def test_seeded_fault_level_above_limit_is_refuted(quad: tuple[FlatModel, Gain], ray: RayCastResult) -> None:
@@ -168,7 +168,7 @@ def test_fixed_level_below_limit_verified(quad: tuple[FlatModel, Gain], ray: Ray
     c = 0.97 * ray.limit
     chk = certify_direct(model, gain, c)
     assert chk.verdict is Verdict.VERIFIED and chk.certified
-    assert check_direct_tree(model, gain, c, chk.root_lower, chk.root_upper, chk.tree, chk.leaf_kinds) == len(chk.leaf_kinds)
+    assert replay_direct_tree(model, gain, c, chk.root_lower, chk.root_upper, chk.tree, chk.leaf_kinds) == len(chk.leaf_kinds)
     json.dumps(chk.to_dict())
 
 
@@ -183,7 +183,7 @@ def test_bisection_agrees(quad: tuple[FlatModel, Gain], ray: RayCastResult, resu
     assert res.certified_level <= result.refuted_level
     assert res.converged and res.certified_level >= (1 - 0.05) * res.refuted_level
     model, gain = quad
-    check_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree, res.leaf_kinds)
+    replay_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree, res.leaf_kinds)
 
 
 def test_to_dict_is_json(result: DirectResult) -> None:
@@ -203,7 +203,7 @@ def test_option_errors(quad: tuple[FlatModel, Gain]) -> None:
     with pytest.raises(InputError, match="directions"):
         ray_cast_limit(*quad, directions=0)
     with pytest.raises(InputError, match="root"):
-        check_direct_tree(*quad, 100.0, [-1, -1, -1], [1, 1, 1], [-1], ["inside"])
+        replay_direct_tree(*quad, 100.0, [-1, -1, -1], [1, 1, 1], [-1], ["inside"])
 
 
 def test_tiny_budget_certifies_nothing_but_stays_sound(quad: tuple[FlatModel, Gain], ray: RayCastResult) -> None:
@@ -212,6 +212,6 @@ def test_tiny_budget_certifies_nothing_but_stays_sound(quad: tuple[FlatModel, Ga
     assert res.certified_level < ray.limit <= res.refuted_level * (1 + 1e-9)
     if res.certified_level > 0:
         model, gain = quad
-        check_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree, res.leaf_kinds)
+        replay_direct_tree(model, gain, res.certified_level, res.root_lower, res.root_upper, res.tree, res.leaf_kinds)
     else:
         assert res.tree == () and res.leaf_kinds == ()

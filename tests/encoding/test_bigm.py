@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.strategies import boxes, networks
-from verify.bounds.core import interval_bounds, lp_tightened_bounds
+from verify.bounds import interval_bounds, lp_tightened_bounds
 from verify.errors import DimensionError, InputError
 from verify.encoding.bigm import FORMULATIONS, add_network_block, add_partial_block
 from verify.solvers.highs import solve_model

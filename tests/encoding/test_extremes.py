@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from tests.strategies import boxes, networks
-from verify.bounds.core import NeuronBounds, interval_bounds, lp_tightened_bounds
+from verify.bounds import NeuronBounds, interval_bounds, lp_tightened_bounds
 from verify.errors import DimensionError, InputError
 from verify.encoding import extremes
 from verify.encoding.extremes import (

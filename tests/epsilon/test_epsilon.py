@@ -5,7 +5,6 @@ the tree and reject seeded faults), witnesses that re-evaluate, the MILP counter
 from __future__ import annotations
 
 import json
-import re
 import shutil
 from fractions import Fraction
 from pathlib import Path
@@ -17,10 +16,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.strategies import networks
-from verify.epsilon import core as eb
 from verify.certify.certificate import FORMAT, NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.check import kernel
-from verify.epsilon.core import (
+from verify.epsilon import (
     EpsilonResult,
     ErrorSearchResult,
     certify_epsilon,
@@ -29,9 +27,14 @@ from verify.epsilon.core import (
     point_error,
     search_error_counterexample,
 )
+from verify.epsilon.enclosure import BoxEvaluator
+from verify.epsilon.numbers import arb_exact, round_decimal
+from verify.epsilon.search import AffineEstimator, tilted_network
 from verify.errors import DimensionError, DomainError, InputError, Verdict
 from verify.model import load_model
 from verify.network import ReluNetwork, load_network
+from verify.numeric.exact import exact_str
+from verify.numeric.tolerances import EPSILON_MARGIN
 
 ROOT = Path(__file__).resolve().parents[2]
 QUAD = ROOT / "models" / "quad1d"
@@ -164,7 +167,7 @@ def test_leaf_bound_never_below_kernel(quad: tuple[Any, ReluNetwork]) -> None:
     """Our rigorous leaf enclosure, plus the published margin, dominates the kernel's own."""
     model, net = quad
     c = kernel.Certificate(certificate(model, net, EpsilonResult.from_dict(_dummy_result())))
-    ev = eb._Evaluator(model, net)
+    ev = BoxEvaluator(model, net)
     rng = np.random.default_rng(3)
     lo0, hi0 = model.workspace
     for _ in range(25):
@@ -179,9 +182,9 @@ def test_leaf_bound_never_below_kernel(quad: tuple[Any, ReluNetwork]) -> None:
         gn = c.net.clarke(lo, hi)
         for i in range(3):
             ub += abs(gphi[i] - gn[i]) * kernel.exact((hi[i] - lo[i]) / 2)
-        ours = eb._arb_exact(ev.leaf_bound_box(lo, hi).upper())
-        theirs = eb._arb_exact(ub.upper())
-        assert ours * (1 + Fraction(eb.EPSILON_MARGIN)) >= theirs
+        ours = arb_exact(ev.leaf_bound_box(lo, hi).upper())
+        theirs = arb_exact(ub.upper())
+        assert ours * (1 + Fraction(EPSILON_MARGIN)) >= theirs
         # and the float steering imitates it closely
         fb = ev.bounds_np(np.array([[float(v) for v in lo]]), np.array([[float(v) for v in hi]]))[0][0]
         assert abs(fb / float(ours) - 1) < 1e-5
@@ -314,20 +317,20 @@ def test_tilted_network_is_n_minus_affine(net: ReluNetwork, data: st.DataObject)
     a = np.array(data.draw(st.lists(st.integers(-8, 8).map(lambda k: k / 4), min_size=d, max_size=d)))
     sign = data.draw(st.sampled_from([1.0, -1.0]))
     lo, hi = -np.ones(d), np.ones(d)
-    t = eb._tilted_network(net, a, sign, lo, hi)
+    t = tilted_network(net, a, sign, lo, hi)
     X = np.random.default_rng(0).uniform(lo, hi, size=(200, d))
     np.testing.assert_allclose(t.forward(X), sign * (net.forward(X) - X @ a), atol=1e-9)
 
 
 def test_tilted_milp_bounds_sampled_max(quad: tuple[Any, ReluNetwork]) -> None:
-    from verify.bounds.core import lp_tightened_bounds
+    from verify.bounds import lp_tightened_bounds
     from verify.encoding.extremes import network_extreme
 
     model, net = quad
     lo, hi = np.array([-1.0, -0.5, -0.4]), np.array([0.6, 0.7, 1.0])
     a = np.asarray(model.target_gradient((lo + hi) / 2))
     for sign in (1.0, -1.0):
-        t = eb._tilted_network(net, a, sign, lo, hi)
+        t = tilted_network(net, a, sign, lo, hi)
         ext, _ = network_extreme(t, lp_tightened_bounds(t, lo, hi), sense="max")
         assert ext.status == "optimal"
         X = np.random.default_rng(1).uniform(lo, hi, size=(20000, 3))
@@ -336,7 +339,7 @@ def test_tilted_milp_bounds_sampled_max(quad: tuple[Any, ReluNetwork]) -> None:
 
 def test_estimator_encloses_target(quad: tuple[Any, ReluNetwork]) -> None:
     model, _ = quad
-    est = eb._Estimator(model)
+    est = AffineEstimator(model)
     rng = np.random.default_rng(5)
     lo0, hi0 = model.workspace
     for _ in range(10):
@@ -399,6 +402,39 @@ def test_input_validation(quad: tuple[Any, ReluNetwork]) -> None:
         search_error_counterexample(model, net, -1)
     with pytest.raises(InputError, match="claimed"):
         search_error_counterexample(model, net, float("nan"))
+    with pytest.raises(InputError, match="margin"):
+        certify_epsilon(model, net, margin=-1e-6)
+    with pytest.raises(InputError, match="digits"):
+        certify_epsilon(model, net, digits=0)
+    with pytest.raises(InputError, match="max_level"):
+        certify_epsilon(model, net, max_level=2.5)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="margin_rel"):
+        search_error_counterexample(model, net, "0.01", margin_rel=float("nan"))
+
+
+def test_tolerances_are_keyword_defaults() -> None:
+    """The stage's tolerances live in verify.numeric.tolerances and are the keyword defaults."""
+    import inspect
+
+    from verify.numeric import tolerances as tol
+
+    sig = inspect.signature(certify_epsilon).parameters
+    assert sig["margin"].default == tol.EPSILON_MARGIN and sig["digits"].default == tol.EPSILON_DIGITS
+    assert sig["witness_backoff"].default == tol.EPSILON_WITNESS_BACKOFF
+    assert sig["clarke_tol"].default == tol.EPSILON_CLARKE_STABLE_TOL
+    ssig = inspect.signature(search_error_counterexample).parameters
+    assert ssig["margin_abs"].default == tol.EPSILON_MILP_MARGIN_ABS
+    assert ssig["margin_rel"].default == tol.EPSILON_MILP_MARGIN_REL
+
+
+def test_import_loads_no_solver() -> None:
+    """Importing the stage loads neither Pyomo, HiGHS nor scipy (they load when a search runs)."""
+    import subprocess
+    import sys
+
+    code = "import sys, verify.epsilon; print(sorted(m for m in ('pyomo', 'highspy', 'scipy') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def test_budget_exhausted_is_labelled_and_still_sound(quad: tuple[Any, ReluNetwork]) -> None:
@@ -440,16 +476,16 @@ def test_progress_callback(quad: tuple[Any, ReluNetwork]) -> None:
      (Fraction(2300), 2, True, "2300"), (Fraction(123456789, 10**12), 4, True, "0.0001235")],
 )
 def test_round_decimal(q: Fraction, digits: int, up: bool, expected: str) -> None:
-    s = eb._round_decimal(q, digits, up=up)
+    s = round_decimal(q, digits, up=up)
     assert s == expected
     assert (Fraction(s) >= q) if up else (Fraction(s) <= q)
 
 
 def test_exact_str() -> None:
-    assert eb.exact_str(Fraction(-16, 5)) == "-3.2"
-    assert eb.exact_str(Fraction(1, 3)) == "1/3"
-    assert eb.exact_str(Fraction(0)) == "0"
-    assert eb.exact_str(Fraction(5, 2)) == "2.5"
+    assert exact_str(Fraction(-16, 5)) == "-3.2"
+    assert exact_str(Fraction(1, 3)) == "1/3"
+    assert exact_str(Fraction(0)) == "0"
+    assert exact_str(Fraction(5, 2)) == "2.5"
 
 
 # ------------------------------------------------------------------------------------------------

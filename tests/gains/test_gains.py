@@ -1,4 +1,4 @@
-"""Tests of verify.gains.core: LMI / LQR / Lyapunov / MPC gains, exact validation, presets."""
+"""Tests of verify.gains: LMI / LQR / Lyapunov / MPC gains, exact validation, presets."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from verify.errors import DimensionError, IllPosedError, InputError
-from verify.gains.core import (
+from verify.gains import (
     Gain,
     brunovsky,
     decay_rate,

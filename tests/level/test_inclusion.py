@@ -19,7 +19,7 @@ from verify.level.inclusion import (
     reevaluate_counterexample,
     search_inclusion_counterexample,
 )
-from verify.level.core import LevelProblem, level_qp, workspace_faces
+from verify.level import LevelProblem, level_qp, workspace_faces
 from verify.network import ReluNetwork
 
 BELOW, ABOVE = 1 - 1e-5, 1 + 1e-3

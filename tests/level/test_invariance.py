@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from verify.errors import InputError
-from verify.gains.core import Gain, load_gain
+from verify.gains import Gain, load_gain
 from verify.level.invariance import (
     InvarianceReport,
     V_x,
@@ -23,7 +23,7 @@ from verify.level.invariance import (
     sample_ellipsoid,
     simulate_invariance,
 )
-from verify.level.core import LevelProblem, level_qp
+from verify.level import LevelProblem, level_qp
 from verify.model import FlatModel, load_model
 from verify.network import load_network
 
@@ -72,7 +72,7 @@ def test_level_qp_on_shipped_network(quad: tuple[FlatModel, Gain]) -> None:
 
 
 def test_direct_certified_level(quad: tuple[FlatModel, Gain]) -> None:
-    from verify.direct.core import direct_level
+    from verify.direct import direct_level
 
     res = direct_level(*quad, rel_tol=1e-2, directions=1024)
     rep = simulate_invariance(*quad, res.certified_level, samples=1000, nonlinear=300, seed=2)

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from verify.cli.app import main
 from verify.errors import DimensionError, IllPosedError, InputError
-from verify.level.core import LevelProblem, input_map, level_miqp, level_qp, workspace_faces
+from verify.level import LevelProblem, input_map, level_miqp, level_qp, workspace_faces
 from verify.network import ReluNetwork
 
 

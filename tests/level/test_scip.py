@@ -13,7 +13,7 @@ import pytest
 
 from tests.level.test_level import random_problem
 from verify.errors import InputError, SolverError
-from verify.level.core import LevelProblem, level_qp
+from verify.level import LevelProblem, level_qp
 
 pytest.importorskip("pyscipopt")
 
@@ -45,7 +45,7 @@ def test_agrees_with_qp_on_random_problems(seed: int) -> None:
 
 
 def test_agrees_with_qp_on_quad1d() -> None:
-    from verify.gains.core import load_gain
+    from verify.gains import load_gain
     from verify.model import load_model
     from verify.network import load_network
 

@@ -95,7 +95,7 @@ def test_solver_failure_is_an_error_not_an_empty_cell(monkeypatch):
     from verify.solvers import lp as _lp
 
     net = net_of(("z1", "v"), ([[1, 1], [1, -1]], [0, 0]), ([[1, 1]], [0]))
-    monkeypatch.setattr(_lp, "solve_lp", lambda *a, **k: _lp.LpResult("error:Time limit reached"))
+    monkeypatch.setattr(_lp, "solve_lp", lambda *a, **k: _lp.LPResult("time_limit", message="Time limit reached"))
     with pytest.raises(SolverError, match="Time limit reached"):
         enumerate_regions(net, *BOX2, min_radius=0.9)  # the centroid test fails: an LP is needed
 

@@ -15,7 +15,7 @@ pytest.importorskip("matplotlib", reason="reports need matplotlib (extra 'report
 from verify.errors import InputError
 from verify.report import decode_box_tree, report_certificate, subject_from_certificate
 from verify.report import geometry as geo
-from verify.cli.report import main
+from verify.cli.app import main
 
 from .conftest import PAPER_CERT, ROOT, load
 

@@ -4,6 +4,7 @@ gaps passed explicitly, time limits never reported as proofs, the direct LP help
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -11,8 +12,8 @@ import pyomo.environ as pyo
 import pytest
 
 from verify.errors import DimensionError, InputError
-from verify.solvers import highs
-from verify.solvers.highs import HighsLP, SolveResult, solve_model
+from verify.solvers.highs import SolveResult, solve_model
+from verify.solvers.lp import HighsLP
 
 
 def knapsack(n: int = 12, seed: int = 0) -> tuple[pyo.ConcreteModel, int]:
@@ -135,7 +136,7 @@ def test_unbounded() -> None:
 
 def test_time_limit_is_never_optimal() -> None:
     # a 4-32-32-1 net with interval bounds: far beyond 0.1 s
-    from verify.bounds.core import interval_bounds
+    from verify.bounds import interval_bounds
     from verify.encoding.bigm import add_network_block
     from verify.network import ReluNetwork
 
@@ -210,8 +211,44 @@ def test_highs_lp_errors() -> None:
         HighsLP(np.ones((1, 2)), np.zeros(1), np.ones(1), np.zeros(2), np.ones(2), time_limit=0)
 
 
-def test_no_banner_on_stdout(capfd: pytest.CaptureFixture[str]) -> None:
-    highs._HIGHS_SILENCED = False
-    HighsLP(np.ones((1, 1)), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1)).solve(np.ones(1))
-    out, _ = capfd.readouterr()
+def test_no_banner_on_stdout() -> None:
+    # a fresh interpreter: the banner is printed by the first highspy.Highs of a process only
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from verify.solvers.lp import HighsLP, solve_lp\n"
+        "from verify.solvers.qp import solve_qp\n"
+        "HighsLP(np.ones((1, 1)), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1)).solve(np.ones(1))\n"
+        "solve_lp(np.ones(1), np.ones((1, 1)), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1))\n"
+        "solve_qp(np.ones((1, 1)), np.zeros(1), np.ones(1), Q=np.eye(1))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[2]).stdout
     assert "HiGHS" not in out
+
+
+def test_pyomo_solve_prints_no_banner() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import pyomo.environ as pyo\n"
+        "from verify.solvers.highs import solve_model\n"
+        "m = pyo.ConcreteModel(); m.x = pyo.Var(bounds=(0, 1)); m.o = pyo.Objective(expr=m.x)\n"
+        "assert solve_model(m).status == 'optimal'\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[2]).stdout
+    assert "HiGHS" not in out
+
+
+def test_one_status_map() -> None:
+    import highspy
+
+    from verify.solvers.factory import model_status
+
+    assert model_status(highspy.HighsModelStatus.kOptimal) == "optimal"
+    assert model_status(highspy.HighsModelStatus.kIterationLimit) == "iteration_limit"
+    assert model_status(highspy.HighsModelStatus.kNotset) == "error"

@@ -1,3 +1,64 @@
-"""Auditing a network trained elsewhere (JSON, ONNX, torch) against a model: output range,
-regions, Lipschitz constant, stable neurons, certified epsilon and a claim decided with a
-kernel-checked proof or a re-evaluated counterexample (:mod:`.core`)."""
+r"""Audit of a trained network against a model: ``verify audit NETWORK --model MODEL``.
+
+For a network trained elsewhere (JSON, ONNX or torch file) and a model's phi_u and workspace
+:math:`Z_w`, :func:`audit_network` reports
+
+* that the network's inputs are the model's network inputs (names, order, count; :mod:`.loading`);
+* the full-dimensional activation regions inside :math:`Z_w` (:func:`verify.regions.enumerate_regions`)
+  and, from them, the stable neurons (active on every region, or inactive on every region: dead)
+  and the exact Lipschitz constant with respect to the Euclidean norm of the inputs,
+  :math:`L = \max_{\text{regions } R} \|\nabla N|_R\|_2` (:mod:`.facts`);
+* the exact output range :math:`[\min_{Z_w} N, \max_{Z_w} N]` by two MILPs with gap 0
+  (:func:`verify.encoding.extremes.output_range`), cross-checked against the maximum of each region's affine
+  piece over the region's vertices (an independent, solver-free computation);
+* the certified error bound epsilon with its witness (:func:`verify.epsilon.certify_epsilon`);
+* with ``claimed_epsilon``: a decision (:mod:`.claim`). The claim holds when the certified box tree
+  proves a bound at most the claim (re-checked by the trusted kernel's epsilon link); it is false
+  when a point of :math:`Z_w` has an error above it, re-evaluated rigorously (``arb`` for phi_u,
+  exact rationals for the network) -- the witness first, then a refined tree, then the MILP
+  counterexample search (:func:`verify.epsilon.search_error_counterexample`); otherwise it is
+  undecided;
+* with ``gain``: the largest certified level (the whole ``verify certify`` pipeline, kernel
+  included) and the tightness ratio level / exact-constraint limit (ray casting on phi_u,
+  :func:`verify.direct.ray_cast_limit`, an upper estimate of the limit: the ratio is a lower
+  estimate of the true tightness; :mod:`.level`).
+
+The result is an :class:`AuditResult` (:mod:`.result`); :mod:`.run` holds :func:`audit_network`.
+
+Exit codes (contracts section 5): 0 no claim or the claim holds, 1 the claim is false (the JSON
+has ``"counterexample": {"point", "error"}``), 2 bad input, 3 undecided within the budget.
+"""
+
+from verify.audit.claim import (
+    CLAIM_MAX_LEAVES,
+    CLAIM_TIME_LIMIT,
+    ClaimOutcome,
+    decide_claim,
+    error_bound_claim,
+    kernel_check_epsilon,
+    parse_claim,
+)
+from verify.audit.facts import NetworkFacts, network_facts
+from verify.audit.level import LevelOutcome, level_for_gain
+from verify.audit.loading import NETWORK_FORMATS, load_audited_network
+from verify.audit.result import AuditResult
+from verify.audit.run import RANGE_AGREEMENT_RTOL, audit_network
+
+__all__ = [
+    "CLAIM_MAX_LEAVES",
+    "CLAIM_TIME_LIMIT",
+    "NETWORK_FORMATS",
+    "RANGE_AGREEMENT_RTOL",
+    "AuditResult",
+    "ClaimOutcome",
+    "LevelOutcome",
+    "NetworkFacts",
+    "audit_network",
+    "decide_claim",
+    "error_bound_claim",
+    "kernel_check_epsilon",
+    "level_for_gain",
+    "load_audited_network",
+    "network_facts",
+    "parse_claim",
+]

@@ -12,12 +12,31 @@ import math
 from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal, localcontext
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Protocol, Sequence
 
 import numpy as np
 
 from verify import __version__
 from verify.numeric.exact import exact_str
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.gains import Gain
+    from verify.model import FlatModel
+
+
+class NetworkRecord(Protocol):
+    """What :func:`assemble` needs of a network: its JSON network format (a
+    :class:`~verify.network.ReluNetwork`, or the direct method's empty record)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The network in the JSON network format (contracts section 1).
+
+        Returns
+        -------
+        dict
+            ``inputs``, ``layers`` and informational fields.
+        """
+        ...
 
 FORMAT = "flatcert-certificate/2"
 
@@ -51,6 +70,18 @@ def round_decimal(x: float, digits: int, *, up: bool) -> str:
 
 
 def matrix_str(M: Sequence[Sequence[Fraction]]) -> list[list[str]]:
+    """A matrix of exact numbers spelled exactly (:func:`~verify.numeric.exact.exact_str`).
+
+    Parameters
+    ----------
+    M
+        Rows of rationals.
+
+    Returns
+    -------
+    list of list of str
+        The certificate's form of the matrix.
+    """
     return [[exact_str(v) for v in row] for row in M]
 
 
@@ -64,9 +95,9 @@ def write_certificate(cert: Mapping[str, Any], path: str | Path) -> None:
 
 def assemble(
     *,
-    model: Any,
-    network: Any,
-    gain: Any,
+    model: FlatModel | None,
+    network: NetworkRecord,
+    gain: Gain,
     workspace: tuple[Sequence[Fraction], Sequence[Fraction]],
     epsilon: str,
     epsilon_lower: Mapping[str, Any] | None,

@@ -5,7 +5,7 @@ The claim is :math:`E(P, c) \subseteq \{z : |\phi_u(z, Kz)| \le \bar u\}` with p
 epsilon. It is the yardstick the network route is judged against (issue 4, section 5).
 
 1. load the model and the gain (validated exactly);
-2. :func:`verify.direct.core.direct_level`: ray casting for a refuted level, then a best-first branch and
+2. :func:`verify.direct.direct_level`: ray casting for a refuted level, then a best-first branch and
    bound over boxes of z whose leaves are ``inside`` (phi_u enclosed within +-u_bar) or
    ``outside`` (the box misses the ellipsoid);
 3. the certified level rounded down to 12 significant digits; each ``outside`` leaf gets the point
@@ -28,15 +28,20 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from verify.certify.boxtree import decode_box_tree
 from verify.certify.certificate import assemble, exact_str, round_decimal
 from verify.errors import InputError, Verdict
-from verify.certify.pipeline import CertifyOutcome, load_model_and_gain
+from verify.certify.pipeline import CertifyOutcome
+from verify.gains import load_model_and_gain
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.gains import Gain
 
 log = logging.getLogger(__name__)
 
@@ -54,21 +59,6 @@ class _NoNetwork:
         return {}
 
 
-def _leaf_boxes(tree: Sequence[int], lo: np.ndarray, hi: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """The leaf boxes of a pre-order bisection tree, in pre-order (midpoints exact: dyadic roots)."""
-    stack = [(lo, hi)]
-    for t in tree:
-        a, b = stack.pop()
-        if t == -1:
-            yield a, b
-            continue
-        m = 0.5 * (a[t] + b[t])
-        left, right = b.copy(), a.copy()
-        left[t] = right[t] = m
-        stack.append((right, b))
-        stack.append((a, left))
-
-
 def _tangent_bound(P: Sequence[Sequence[Fraction]], lo: Sequence[Fraction], hi: Sequence[Fraction],
                    z0: Sequence[Fraction]) -> Fraction:
     """min over the box of 2 z0'Pz - z0'Pz0 (exact): a lower bound of z'Pz on the box."""
@@ -78,7 +68,7 @@ def _tangent_bound(P: Sequence[Sequence[Fraction]], lo: Sequence[Fraction], hi: 
     return sum((min(gi * a, gi * b) for gi, a, b in zip(g, lo, hi)), Fraction(0)) - q0
 
 
-def direct_proof(gain: Any, level: Fraction, tree: Sequence[int], leaf_kinds: Sequence[str],
+def direct_proof(gain: Gain, level: Fraction, tree: Sequence[int], leaf_kinds: Sequence[str],
                  root_lower: np.ndarray, root_upper: np.ndarray) -> list[Any]:
     """The certificate's ``proof.direct_tree``: ``tree`` with each leaf replaced by its object.
 
@@ -88,11 +78,12 @@ def direct_proof(gain: Any, level: Fraction, tree: Sequence[int], leaf_kinds: Se
         An ``outside`` leaf whose tangent bound does not exceed ``level`` even with the exact
         minimiser (the tree does not prove this level).
     """
-    from verify.direct.core import _box_qp
+    from verify.direct import box_qp as _box_qp
 
     P_f = np.asarray(gain.P, dtype=float)
     P_q = [[Fraction(x) for x in row] for row in gain.P_exact]
-    leaves = iter(_leaf_boxes(tree, np.asarray(root_lower, dtype=float), np.asarray(root_upper, dtype=float)))
+    boxes = decode_box_tree(list(tree), root_lower, root_upper, where="direct tree")  # midpoints exact: dyadic roots
+    leaves = zip(boxes.lower, boxes.upper)
     kinds = iter(leaf_kinds)
     out: list[Any] = []
     for t in tree:
@@ -132,7 +123,7 @@ def certify_direct_model(
         As for ``verify certify`` (the configuration only changes the model's metadata here: the
         direct method uses no workspace or network).
     rel_tol
-        Target relative gap between the certified and the refuted level (:func:`verify.direct.core.direct_level`).
+        Target relative gap between the certified and the refuted level (:func:`verify.direct.direct_level`).
 
     Returns
     -------
@@ -142,7 +133,7 @@ def certify_direct_model(
         proof; raises :class:`verify.errors.VerifyError` on bad input.
     """
     from verify.check import CheckFailure, check_certificate, load_exact
-    from verify.direct.core import direct_level
+    from verify.direct import direct_level
 
     timings: dict[str, float] = {}
     lines: list[str] = []

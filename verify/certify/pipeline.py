@@ -25,8 +25,9 @@ import numpy as np
 
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, point_str, round_decimal
 from verify.errors import InputError, SolverError, Verdict
+from verify.gains import load_model_and_gain
 
-log = logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
 LEVEL_AGREEMENT_RTOL = 1e-6
@@ -36,23 +37,24 @@ BACKOFFS = (LEVEL_BACKOFF, 1e-6, 1e-5, 1e-4)
 
 @dataclass(frozen=True)
 class CertifyOutcome:
+    """What a certify run produced.
+
+    Attributes
+    ----------
+    certificate
+        The certificate (contracts section 3), as it is written.
+    status
+        The trusted kernel's verdict on it (VERIFIED only if the kernel accepts the exact JSON).
+    lines
+        A human-readable account of the run, one line per stage.
+    timings
+        Seconds per stage.
+    """
+
     certificate: dict[str, Any]
     status: Verdict
     lines: tuple[str, ...]
     timings: dict[str, float] = field(default_factory=dict)
-
-
-def load_model_and_gain(model_name: str, *, config: str | None, gain_name: str | None) -> tuple[Any, Any]:
-    """The model (with its configuration) and its gain preset, validated exactly."""
-    from verify.gains.core import load_gain, validate_gain
-    from verify.model import load_model
-
-    model = load_model(model_name, config=config)
-    if model.folder is None:
-        raise InputError(f"model '{model_name}': no folder to load gains from")
-    gain = load_gain(model.folder, gain_name, model.A, model.B)
-    validate_gain(model.A, model.B, gain)
-    return model, gain
 
 
 def certify_model(
@@ -68,9 +70,9 @@ def certify_model(
     """Run the pipeline; never raises on a failed proof (the status says so), raises
     :class:`verify.errors.VerifyError` on bad input."""
     from verify.check import CheckFailure, check_certificate, load_exact
-    from verify.epsilon.core import certify_epsilon, search_error_counterexample
+    from verify.epsilon import certify_epsilon, search_error_counterexample
     from verify.level.inclusion import search_inclusion_counterexample
-    from verify.level.core import LevelProblem, level_miqp, level_qp
+    from verify.level import LevelProblem, level_miqp, level_qp
     from verify.network import load_network
     from verify.level.proof import ProofError, build_inclusion_tree
 
@@ -212,7 +214,7 @@ def certify_model(
         except CheckFailure as exc:
             if exc.link == "witnesses":
                 # the witnesses are informative; drop the one that does not re-evaluate exactly
-                log.warning("dropping a witness the kernel rejects: %s", exc)
+                logger.warning("dropping a witness the kernel rejects: %s", exc)
                 cert["level_upper"] = None if "level_upper" in str(exc) else cert["level_upper"]
                 cert["epsilon_lower"] = None if "epsilon_lower" in str(exc) else cert["epsilon_lower"]
                 try:

@@ -64,6 +64,13 @@ bounding ``z'Pz`` on the whole leaf.
 
 Formats: ``flatcert-certificate/2`` (current) and ``flatcert-certificate/1`` (still checked; its
 few descriptive fields outside ``summary`` are declared informational in :mod:`.schema`).
+
+Deliberate copies: the kernel keeps its own expression parser and ``arb`` evaluator
+(:mod:`.expr`, beside :mod:`verify.model.expr` and :mod:`verify.epsilon.program`), its own strict
+JSON reader and limits (:mod:`.numbers`, beside :mod:`verify.files.jsonio` and
+:mod:`verify.numeric.limits`, whose values a test keeps equal), its own exact linear algebra and
+network forward pass. Sharing them with the producing code would make the checker trust the code
+it checks.
 """
 
 from __future__ import annotations
@@ -153,6 +160,7 @@ class ErrorBound:
                 raise CheckFailure("system", "system.workspace differs from workspace")
 
     def target(self, box: list[tuple[Q, Q]], grad: bool) -> tuple[arb, tuple[arb, ...]]:
+        """Enclosure of phi_u/u_scale over the box (and, if ``grad``, of its gradient), in arb."""
         nd = len(box)
         if not grad:
             us = constant(self.u_scale)
@@ -165,6 +173,8 @@ class ErrorBound:
         return v / us, tuple(x / us for x in g)
 
     def check_epsilon(self, tree: Any = None) -> int:
+        """Link ``epsilon``: the box tree tiles the workspace and every leaf's mean-value enclosure
+        of |phi_u/u_scale - N| is <= epsilon. Returns the number of leaves."""
         if self.system is None:
             raise CheckFailure("epsilon", "no system definition: epsilon cannot be checked (abstract problem)")
         if tree is None:
@@ -319,10 +329,12 @@ class Certificate(ErrorBound):
             raise CheckFailure("structure", "epsilon_lower: needs the system definition (null for an abstract problem)")
 
     def proof_keys(self, required: set[str]) -> dict[str, Any]:
+        """``proof`` with exactly the ``required`` keys (a ``structure`` failure otherwise)."""
         return keys(self.d["proof"], "proof", required=required)
 
     # -- links -----------------------------------------------------------------------------------
     def check_gain(self) -> None:
+        """Link ``gain``: P symmetric positive definite, kappa > 0, the decay condition (exact)."""
         n, P = self.n, self.P
         if any(P[i][j] != P[j][i] for i in range(n) for j in range(n)):
             raise CheckFailure("gain", "P is not symmetric")
@@ -338,6 +350,7 @@ class Certificate(ErrorBound):
         self.Pinv = inverse(P)
 
     def check_bound(self) -> None:
+        """Link ``bound``: the claim is not empty (beta > 0, level > 0) and holds at the origin."""
         if self.eps < 0:
             raise CheckFailure("bound", "epsilon must be non-negative")
         if self.beta <= 0:
@@ -350,6 +363,7 @@ class Certificate(ErrorBound):
             raise CheckFailure("bound", "the origin violates the tightened constraint |N(0)| <= u_bar/u_scale - epsilon")
 
     def check_faces(self) -> None:
+        """Link ``faces``: E(P, level) inside every workspace face (exact)."""
         for i, name in enumerate(self.net.inputs):
             q = quad(self.T[i], self.Pinv)
             for b, side in ((self.hi[i], "upper"), (self.lo[i], "lower")):
@@ -357,6 +371,7 @@ class Certificate(ErrorBound):
                     raise CheckFailure("faces", f"E(P, level) leaves the workspace through {name} = {b} ({side})")
 
     def check_system(self) -> int:
+        """Link ``system``: the linearisation test (:mod:`.system`); returns the points tested."""
         if self.system is None:
             return 0
         v_range = None
@@ -366,6 +381,7 @@ class Certificate(ErrorBound):
         return self.system.test_linearisation(P=self.P, K=self.K, level=self.level, v_range=v_range)
 
     def leaf_bound(self, rows: list[tuple[list[Q], Q]], y: Any, where: str) -> Q:
+        """Weak-duality lower bound of z'Pz on {z : M z <= m} from multipliers ``y >= 0`` (exact)."""
         ys = vec(y, len(rows), where)
         if any(v < 0 for v in ys):
             raise CheckFailure("inclusion", f"{where}: multipliers must be non-negative")
@@ -374,6 +390,8 @@ class Certificate(ErrorBound):
         return -sum((yv * r[1] for yv, r in zip(ys, rows) if yv), Q(0)) - quad(g, self.Pinv) / 4
 
     def check_inclusion(self) -> int:
+        """Link ``inclusion``: the activation tree covers every sign pattern and every leaf's bound
+        is >= level. Returns the number of leaves."""
         tree = self.d["proof"].get("inclusion_tree")
         if not isinstance(tree, list):
             raise CheckFailure("inclusion", "proof.inclusion_tree: expected a pre-order list")
@@ -448,6 +466,7 @@ class Certificate(ErrorBound):
         return cur[j]
 
     def check_witnesses(self) -> None:
+        """Link ``witnesses``: ``epsilon_lower`` / ``level_upper`` re-evaluate as claimed."""
         el = self.d["epsilon_lower"]
         if el is not None:
             x = vec(el["point"], len(self.lo), "epsilon_lower.point")
@@ -476,6 +495,7 @@ class Certificate(ErrorBound):
         return abs(self.net.forward(x)) >= self.beta
 
     def check_refutation(self) -> dict[str, Any]:
+        """A ``refuted`` certificate: its counterexample re-evaluates as one (exactly / in arb)."""
         cx = keys(self.d["counterexample"], "counterexample", required={"kind", "point"},
                   optional=legacy(self.fmt, "counterexample"))
         if cx["kind"] not in ("epsilon", "inclusion"):
@@ -502,6 +522,7 @@ class Certificate(ErrorBound):
         return {"status": "refuted", "checked": True}
 
     def check(self) -> dict[str, Any]:
+        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -572,10 +593,12 @@ class DirectCertificate(Certificate):
             raise _relabel(exc, "direct", f"{where}: phi_u may be undefined: ") from None
 
     def check_bound(self) -> None:
+        """Link ``bound``: the claim is not empty (beta > 0, level > 0) and holds at the origin."""
         if self.level <= 0:
             raise CheckFailure("bound", "level must be positive (E(P, 0) = {0} has no interior)")
 
     def check_direct(self) -> int:
+        """Link ``direct``: the box tree on phi_u covers E(P, level) with inside/outside leaves."""
         proof = self.proof_keys({"direct_root", "direct_tree"})
         root = keys(proof["direct_root"], "proof.direct_root", required={"lower", "upper"})
         tree, n, ub = proof["direct_tree"], self.n, exact(self.u_bar)
@@ -622,10 +645,12 @@ class DirectCertificate(Certificate):
         return sum(1 for t in tree if isinstance(t, dict))
 
     def check_system(self) -> int:
+        """Link ``system``: the linearisation test (:mod:`.system`); returns the points tested."""
         assert self.system is not None
         return self.system.test_linearisation(P=self.P, K=self.K, level=self.level, v_range=None)
 
     def check_witnesses(self) -> None:
+        """Link ``witnesses``: ``epsilon_lower`` / ``level_upper`` re-evaluate as claimed."""
         lu = self.d["level_upper"]
         if lu is not None:
             z = vec(lu["point"], self.n, "level_upper.point")
@@ -643,6 +668,7 @@ class DirectCertificate(Certificate):
         return bool(u >= exact(self.u_bar) or u <= -exact(self.u_bar))
 
     def check(self) -> dict[str, Any]:
+        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}

@@ -48,6 +48,7 @@ class Net:
         return [len(b) for b in self.b[:-1]]
 
     def forward(self, x: list[Q]) -> Q:
+        """The exact output N(x) at a rational point."""
         h = x
         for k, (W, b) in enumerate(zip(self.W, self.b)):
             h = [sum((w * v for w, v in zip(row, h)), bj) for row, bj in zip(W, b)]

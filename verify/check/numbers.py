@@ -141,6 +141,7 @@ def load_exact(text: str | bytes, where: str = "certificate") -> Any:
 
 
 def num(x: Any, where: str) -> Q:
+    """An exact number (a parsed JSON number, a decimal or ``"p/q"`` string within the limits)."""
     if isinstance(x, Q):
         return x
     if isinstance(x, str):
@@ -158,12 +159,14 @@ def _short(x: Any) -> str:
 
 
 def vec(x: Any, n: int | None, where: str) -> list[Q]:
+    """A list of ``n`` exact numbers."""
     if not isinstance(x, list) or (n is not None and len(x) != n):
         raise CheckFailure("structure", f"{where}: expected a list of {n} numbers")
     return [num(v, f"{where}[{i}]") for i, v in enumerate(x)]
 
 
 def mat(x: Any, r: int, c: int, where: str) -> list[list[Q]]:
+    """An ``r`` x ``c`` matrix of exact numbers."""
     if not isinstance(x, list) or len(x) != r:
         raise CheckFailure("structure", f"{where}: expected {r} rows")
     return [vec(row, c, f"{where}[{i}]") for i, row in enumerate(x)]
@@ -176,12 +179,14 @@ def ball(lo: Q, hi: Q) -> arb:
 
 
 def exact(x: Q) -> arb:
+    """The rational ``x`` as an arb ball (exact when representable, else a tight enclosure)."""
     return arb(fmpq(x.numerator, x.denominator))
 
 
 # ---------------------------------------------------------------- exact linear algebra -------
 # ---------------------------------------------------------------- exact linear algebra -------
 def inverse(M: list[list[Q]]) -> list[list[Q]]:
+    """The exact inverse of a square rational matrix (Gauss-Jordan)."""
     n = len(M)
     A = [row[:] + [Q(int(i == j)) for j in range(n)] for i, row in enumerate(M)]
     for c in range(n):
@@ -221,4 +226,5 @@ def psd_pivots(M: list[list[Q]]) -> tuple[bool, bool]:
 
 
 def quad(u: list[Q], M: list[list[Q]]) -> Q:
+    """The exact quadratic form u'Mu."""
     return sum((u[i] * sum((M[i][j] * u[j] for j in range(len(u))), Q(0)) for i in range(len(u))), Q(0))

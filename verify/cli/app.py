@@ -10,7 +10,6 @@ checked before any work (:mod:`verify.files.outpaths`); input files are read str
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -21,67 +20,28 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from verify.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_INCONCLUSIVE,
+    EXIT_OK,
+    EXIT_REFUTED,
+    EXIT_STDOUT_CLOSED,
+    Parser,
+    Progress,
+    emit_json,
+)
 from verify.errors import CertificateRejected, SolverError, VerifyError
 from verify.files.outpaths import check_output_file
-
-EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
-#: Exit code when stdout is closed before the output is written (``verify certify ... | head -1``):
-#: 128 + SIGPIPE, what a shell reports for a tool ended by a broken pipe. Not 0: the output (for
-#: ``certify`` and ``check``, the verdict) was not delivered; not 1..3: those are verdicts.
-EXIT_STDOUT_CLOSED = 141
 
 #: Loggers of the solvers and modelling layers below the toolkit. They relay every solver log line
 #: (HiGHS through Pyomo's appsi: thousands per certify run), so they stay at WARNING unless -vv.
 SOLVER_LOGGERS = ("pyomo", "highspy", "casadi")
 
-log = logging.getLogger("verify")
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse that exits with code 2 and a one-line message (its default is also 2)."""
-
-    def error(self, message: str) -> Any:  # type: ignore[override]
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+logger = logging.getLogger(__name__)
 
 
 def _emit(obj: dict[str, Any]) -> None:
-    sys.stdout.write(json.dumps(obj, indent=1, default=_json_default) + "\n")
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-class Progress:
-    """A one-line progress bar on stderr, shown only when stderr is a terminal."""
-
-    def __init__(self, label: str, *, enabled: bool | None = None) -> None:
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._last = -1
-
-    def __call__(self, frac: float) -> None:
-        if not self.enabled:
-            return
-        pct = int(100 * min(max(frac, 0.0), 1.0))
-        if pct == self._last:
-            return
-        self._last = pct
-        bar = "#" * (pct // 4)
-        sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
-        if pct >= 100:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled and self._last < 100:
-            self(1.0)
+    emit_json(obj, indent=1)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -102,6 +62,18 @@ def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
 
 
 def cmd_regions(args: argparse.Namespace) -> int:
+    """Run ``verify regions``: count (and list) the full-dimensional activation regions of a network in a box.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+    """
     from verify.errors import InputError
     from verify.network import load_network
     from verify.regions import enumerate_regions
@@ -152,6 +124,18 @@ def cmd_regions(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    """Run ``verify train``: train the ReLU approximation of a model's phi_u and write the network file.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+    """
     from verify.model import load_model
     from verify.network import save_network
     from verify.network.train import TrainSettings, train_network
@@ -196,9 +180,21 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_level(args: argparse.Namespace) -> int:
+    """Run ``verify level``: the largest invariant level for a problem file (per-region QPs, MIQP or SCIP).
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+    """
     from verify.errors import InputError
     from verify.files.jsonio import read_json
-    from verify.level.core import LevelProblem, check_decay, decay_status, level_miqp, level_qp
+    from verify.level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
 
     path = Path(args.problem)
     problem = LevelProblem.from_dict(read_json(path, what="problem file"), source=str(path))
@@ -255,6 +251,19 @@ GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the co
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """Run ``verify check``: re-check a certificate with the trusted kernel.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+        0 valid, 1 invalid, 2 unreadable, 3 a certificate that claims nothing.
+    """
     from verify.check import CheckFailure, check_file
     from verify.errors import InputError
 
@@ -292,6 +301,19 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
+    """Run ``verify certify``: Procedure 1 and the second pass (or the direct method), optionally writing the certificate.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+        0 verified, 1 refuted, 3 inconclusive.
+    """
     from verify.certify.certificate import write_certificate
     from verify.errors import Verdict
     from verify.certify.pipeline import certify_model
@@ -329,12 +351,19 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
+    """The ``verify`` argument parser with every subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A :class:`~verify.cli.common.Parser`; each subcommand sets ``func`` to its ``cmd_*`` function.
+    """
+    p = Parser(prog="verify", description="Certified invariant sets for flat systems with ReLU-network constraints.")
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="-v: the toolkit's INFO logs; -vv: its DEBUG logs, the solvers' logs (Pyomo, HiGHS) and "
                         "the traceback of an error")
     p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
-    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=Parser)
 
     r = sub.add_parser("regions", help="full-dimensional activation regions of a network inside a box")
     r.add_argument("network", help="network file (JSON, ONNX or torch)")

@@ -4,8 +4,8 @@
 follow the conventions of :mod:`verify.cli.app`: ``--json`` prints one JSON object on stdout, bad input
 raises :class:`verify.errors.VerifyError` (the caller prints one line and exits 2; a certificate the
 trusted kernel rejects raises :class:`verify.errors.CertificateRejected`: exit 1, nothing written), and
-the return value is the exit code (contracts section 5). :func:`main` runs the two subcommands alone, with the
-same error handling as ``verify.cli.app.main`` (used by the tests until they are wired in).
+the return value is the exit code (contracts section 5); :func:`verify.cli.app.main` runs them, with its
+error handling.
 """
 
 from __future__ import annotations
@@ -13,18 +13,19 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import sys
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-EXIT_OK, EXIT_REFUTED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+from verify.cli.common import EXIT_OK, emit_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.audit import AuditResult
+
+__all__ = ["add_audit_parser", "add_report_parser", "cmd_audit", "cmd_report"]
 
 
 def _emit(obj: dict[str, Any]) -> None:
-    from verify.cli.app import _json_default
-
-    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+    emit_json(obj, indent=None)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -49,6 +50,18 @@ def add_report_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """Run ``verify report``: write the HTML certificate report.
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+    """
     from verify.files.outpaths import check_output_dir
     from verify.report.render import report_certificate
 
@@ -109,7 +122,20 @@ def _audit_command(args: argparse.Namespace) -> str:
 
 
 def cmd_audit(args: argparse.Namespace) -> int:
-    from verify.audit.core import audit_network
+    """Run ``verify audit``: audit a network file against a model (and write its report with ``--report``).
+
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).
+        0 no claim or the claim holds, 1 the claim is false, 3 undecided.
+    """
+    from verify.audit import audit_network
     from verify.files.outpaths import check_output_dir
 
     if args.report:
@@ -129,7 +155,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     return res.exit_code
 
 
-def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespace) -> str:
+def _write_audit_report(res: AuditResult, audit: dict[str, Any], args: argparse.Namespace) -> str:
     from verify.report.data import subject_from_audit, subject_from_certificate
     from verify.report.render import display_path, write_report
 
@@ -151,10 +177,3 @@ def _write_audit_report(res: Any, audit: dict[str, Any], args: argparse.Namespac
                               title=f"Audit report: {Path(str(args.network)).name} against {res.model}")
     return str(result.index)
 
-
-# ----------------------------------------------------------------------------------------------
-def main(argv: Sequence[str] | None = None) -> int:
-    """``verify.cli.app.main`` (the one entry point, with its error handling and exit codes)."""
-    from verify.cli.app import main as verify_main
-
-    return verify_main(argv)

@@ -16,14 +16,15 @@ The certificate's status is the kernel's verdict: every certificate is checked b
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
+from collections.abc import Sequence
 from typing import Any
+
+from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json
 
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
-EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE = 0, 1, 2, 3
 #: Largest number of simulation steps (t_final / dt); every step's state is allocated up front.
 MAX_STEPS = 1_000_000
 #: Largest MPC horizon (intervals) accepted on the command line.
@@ -77,17 +78,7 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def _emit(obj: dict[str, Any]) -> None:
-    sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False, default=_default) + "\n")
-
-
-def _default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+    emit_json(obj, indent=1, allow_nan=False)
 
 
 def _finite(obj: Any) -> Any:
@@ -103,7 +94,6 @@ def _finite(obj: Any) -> Any:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run ``verify simulate``; returns the exit code."""
-    from verify.cli.app import Progress
     from verify.errors import InputError
     from verify.model import load_model
     from verify.control.base import NotApplicableError
@@ -137,7 +127,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     d = res.to_dict(include_trace=bool(args.trace))
     d["case"] = args.case if x0 is None else None
     d["model"] = model.name
-    code = EXIT_OK if res.constraint_ok else EXIT_INVALID
+    code = EXIT_OK if res.constraint_ok else EXIT_REFUTED
     if not res.constraint_ok:
         sys.stderr.write(f"verify simulate: input bound violated: |u| > {res.u_bar:g} at {d['violations']} of "
                          f"{d['steps']} steps (max |u| {d['max_abs_u']:.6g})\n")
@@ -156,14 +146,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return code
 
 
-def main(argv: Any = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry (``python -m verify.cli.simulate MODEL ...``), with the exit-code mapping of
     :func:`verify.cli.app.main`; used by the tests until ``simulate`` is wired into :mod:`verify.cli.app`."""
-    from verify.cli.app import _Parser
     from verify.errors import CertificateRejected, SolverError, VerifyError
 
-    p = _Parser(prog="verify")
-    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    p = Parser(prog="verify")
+    sub = p.add_subparsers(dest="command", parser_class=Parser)
     add_simulate_parser(sub)
     args = p.parse_args(["simulate", *(sys.argv[1:] if argv is None else list(argv))])
     try:
@@ -173,7 +162,7 @@ def main(argv: Any = None) -> int:
         return EXIT_NOT_APPLICABLE
     except CertificateRejected as exc:
         sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0]}\n")
-        return EXIT_INVALID
+        return EXIT_REFUTED
     except VerifyError as exc:
         sys.stderr.write(f"verify simulate: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}\n")
         return EXIT_BAD_INPUT

@@ -9,7 +9,7 @@ Each controller has ``reset(x0)`` (raises :class:`NotApplicableError` when it do
 - :class:`QMPC` (:mod:`.qmpc`): quasi-infinite-horizon nonlinear MPC (Chen and Allgöwer 1998).
 
 :func:`simulate` / :func:`run` (:mod:`.simulate`) drive them against the true nonlinear plant;
-:mod:`.cli` holds the ``verify simulate`` subcommand. casadi is imported only by the MPCs (the
+:mod:`verify.cli.simulate` holds the ``verify simulate`` subcommand. casadi is imported only by the MPCs (the
 optional ``control`` extra).
 """
 

@@ -11,7 +11,7 @@ level is inside the certified one). Its ``status`` is the kernel's verdict, neve
 inconclusive or refuted: it is then *not applicable* (:class:`NotApplicableError`, exit 3 on the
 command line).
 
-:class:`FastModel` holds the model maps compiled to scalar Python (:mod:`._compile`): the
+:class:`FastModel` holds the model maps compiled to scalar Python (:mod:`.codegen`): the
 controllers' hot paths use them, never the numpy tree evaluator.
 """
 
@@ -29,8 +29,11 @@ import numpy as np
 
 from verify.errors import DimensionError, DomainError, InputError, VerifyError
 from verify.model import FlatModel
+from verify.numeric.arrays import readonly
+from verify.numeric.exact import exact_number
+from verify.numeric.rounding import float_down
 from verify.model.spec import FLAT_INPUT
-from verify.control._compile import CodeWriter, compile_function
+from verify.control.codegen import CodeWriter, compile_function
 
 __all__ = [
     "PROOFS_DIR",
@@ -80,20 +83,7 @@ SYSTEM_FIELDS = ("states", "flat", "input", "u_bar", "u_scale", "u_e", "network_
 
 
 def _exact(x: Any, name: str) -> Fraction:
-    if isinstance(x, bool) or x is None:
-        raise InputError(f"{name}: expected a number, found {x!r}")
-    if isinstance(x, int):
-        return Fraction(x)
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            raise InputError(f"{name}: expected a finite number, found {x!r}")
-        return Fraction(repr(x))  # a JSON number denotes the decimal it spells
-    if isinstance(x, str):
-        try:
-            return Fraction(x.strip())
-        except (ValueError, ZeroDivisionError):
-            raise InputError(f"{name}: expected a decimal or 'p/q' string, found {x!r}") from None
-    raise InputError(f"{name}: expected a number, found {type(x).__name__}")
+    return exact_number(x, name, floats=True)  # a JSON number denotes the decimal it spells
 
 
 def _level(x: Any, name: str) -> Fraction:
@@ -107,20 +97,6 @@ def _level(x: Any, name: str) -> Fraction:
     if isinstance(x, float) and q > 0:
         q = Fraction(math.nextafter(x, -math.inf))
     return q
-
-
-def _float_down(q: Fraction) -> float:
-    """The largest double <= q."""
-    f = float(q)
-    if Fraction(f) > q:
-        f = math.nextafter(f, -math.inf)
-    return f
-
-
-def _ro(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 def certificate_gain_name(d: Mapping[str, Any]) -> str | None:
@@ -203,10 +179,10 @@ class CertificateData:
         if len(self.P_exact) != n or any(len(r) != n for r in self.P_exact):
             raise DimensionError(f"{self.where}: P: expected shape {n}x{n} (K has {n} entries)")
         set_ = object.__setattr__
-        set_(self, "P", _ro([[float(v) for v in r] for r in self.P_exact]))
-        set_(self, "K", _ro([float(v) for v in self.K_exact]))
+        set_(self, "P", readonly([[float(v) for v in r] for r in self.P_exact]))
+        set_(self, "K", readonly([float(v) for v in self.K_exact]))
         set_(self, "kappa", float(self.kappa_exact))
-        set_(self, "level", _float_down(self.level_exact))
+        set_(self, "level", float_down(self.level_exact))
 
     def _sealed_fields(self) -> tuple[Any, ...]:
         return (self.model, self.status, dict(self.verdict), self.P_exact, self.K_exact, self.kappa_exact,
@@ -252,6 +228,13 @@ class CertificateData:
                                  f"than model {model.name!r} ({model.source})")
 
     def summary(self) -> dict[str, Any]:
+        """What the controller uses of the certificate (path, model, kernel verdict, gain, level) as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         return {
             "path": str(self.path) if self.path else None,
             "model": self.model,
@@ -436,13 +419,51 @@ class Controller(Protocol):
 
     name: str
 
-    def reset(self, x0: Sequence[float]) -> None: ...
+    def reset(self, x0: Sequence[float]) -> None:
+        """Prepare for a run from ``x0``.
 
-    def step(self, x: Sequence[float]) -> float: ...
+        Parameters
+        ----------
+        x0
+            The initial state.
 
-    def diagnostics(self) -> dict[str, Any]: ...
+        Raises
+        ------
+        NotApplicableError
+            When the controller does not apply from ``x0``.
+        """
 
-    def settings(self) -> dict[str, Any]: ...
+    def step(self, x: Sequence[float]) -> float:
+        """The input for the measured state (the timed call).
+
+        Parameters
+        ----------
+        x
+            The state at this sample.
+
+        Returns
+        -------
+        float
+            The input u, held over the sample period.
+        """
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Diagnostics of the last :meth:`step` (for ``--trace``).
+
+        Returns
+        -------
+        dict
+            JSON-serialisable values.
+        """
+
+    def settings(self) -> dict[str, Any]:
+        """The controller's settings and the certificate it uses.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable values.
+        """
 
 
 def quadratic_form_source(P: np.ndarray, d: Sequence[str]) -> str:

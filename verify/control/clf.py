@@ -36,7 +36,7 @@ import numpy as np
 from verify.errors import DomainError, InputError
 from verify.model import FlatModel
 from verify.model.spec import FLAT_INPUT
-from verify.control._compile import CodeWriter, compile_function
+from verify.control.codegen import CodeWriter, compile_function
 from verify.control.base import (
     CertificateData,
     FastModel,
@@ -62,7 +62,7 @@ class CLFController:
         A verified certificate: ``P``, ``K``, ``kappa`` and the level c of X_K.
     K_desired
         Gain of the desired input u_d = phi_u(z, K_desired z) (the paper's K_lqr; e.g. from
-        ``verify.gains.core.load_gain(model.folder, "lqr", A, B).K``).
+        ``verify.gains.load_gain(model.folder, "lqr", A, B).K``).
     kappa
         Decay rate in the CLF constraint; default: the certificate's kappa.
     """
@@ -146,6 +146,7 @@ class CLFController:
         return self.fast.V(self.P, x)
 
     def reset(self, x0: Sequence[float]) -> None:
+        """See :meth:`verify.control.base.Controller.reset`."""
         V0 = self.V(x0)
         if not V0 <= self.c:
             raise NotApplicableError(
@@ -167,10 +168,12 @@ class CLFController:
         return r[0]  # type: ignore[no-any-return]
 
     def diagnostics(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.diagnostics`."""
         _, fb, V, ud = self._last
         return {"V": V, "u_d": ud, "fallback": bool(fb)}
 
     def settings(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.settings`."""
         return {
             "solver": "closed form (one variable: u_d clipped to [-u_bar, u_bar] and the CLF half-line)",
             "kappa": self.kappa, "K_desired": self.Kd.tolist(), "level": str(self.cert.level_exact),

@@ -41,7 +41,7 @@ is held over the period. Since :math:`|r_{k+1} - r_k| \le dt\,\Delta_k`, the upd
 \sqrt c - \sqrt{\bar V}`); for Quad1D, dt = 0.02, lambda = 20: 0.48. Between samples the
 zero-order hold departs from the continuous-time law: a sampling tolerance, measured in the tests.
 
-The hot path is one generated function of plain scalar arithmetic (:mod:`._compile`): about two
+The hot path is one generated function of plain scalar arithmetic (:mod:`.codegen`): about two
 microseconds per step in CPython.
 """
 
@@ -56,7 +56,7 @@ import numpy as np
 from verify.errors import DomainError, InputError
 from verify.model import FlatModel
 from verify.model.spec import FLAT_INPUT
-from verify.control._compile import CodeWriter, compile_function
+from verify.control.codegen import CodeWriter, compile_function
 from verify.control.base import (
     CertificateData,
     FastModel,
@@ -165,6 +165,7 @@ class ERG:
         return float(self.P[0] @ z / self.P[0, 0])
 
     def reset(self, x0: Sequence[float]) -> None:
+        """See :meth:`verify.control.base.Controller.reset`."""
         r0 = self.initial_reference(x0)
         V0 = self.V_bar(x0, r0)
         if not V0 <= self.c:
@@ -189,6 +190,7 @@ class ERG:
         return {"r_f": self.r, "V_bar": self.V_bar(self._x_last, self.r) if self._x_last else float("nan")}
 
     def settings(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.settings`."""
         return {
             "lambda": self.lam, "eta": self.eta, "r_d": self.r_d, "dt": self.dt,
             "level": str(self.cert.level_exact), "margin": "squared: lambda (c - ||z - z_e(r_f)||_P^2), clipped at 0",

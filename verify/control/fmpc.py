@@ -41,8 +41,8 @@ import scipy.linalg
 from verify.errors import DomainError, InputError
 from verify.model import FlatModel
 from verify.model.spec import FLAT_INPUT
-from verify.control._compile import to_casadi
-from verify.control._ocp import IpoptOCP
+from verify.control.codegen import to_casadi
+from verify.control.ocp import IpoptOCP
 from verify.control.base import CertificateData, FastModel
 
 __all__ = ["FMPC", "TERMINAL_MARGIN", "U_MARGIN", "exact_discretisation"]
@@ -144,6 +144,7 @@ class FMPC:
 
     # -- protocol ---------------------------------------------------------------------------------
     def reset(self, x0: Sequence[float]) -> None:
+        """See :meth:`verify.control.base.Controller.reset`."""
         self.fast.guard(self.fast.phi_x_inv, *x0, what="phi_x_inv")
         self.ocp.reset()
         self._started = False
@@ -156,6 +157,7 @@ class FMPC:
         return self.ocp.solve(z, cold=cold)
 
     def step(self, x: Sequence[float]) -> float:
+        """See :meth:`verify.control.base.Controller.step`."""
         fm = self.fast
         try:
             z = fm.phi_x_inv(*x)
@@ -179,12 +181,14 @@ class FMPC:
         return u  # type: ignore[no-any-return]
 
     def diagnostics(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.diagnostics`."""
         d = dict(self._last)
         plan = self.ocp.plan()
         d["terminal"] = float(plan[1][-1] @ self.cert.P @ plan[1][-1]) if plan is not None else None
         return d
 
     def settings(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.settings`."""
         return {
             "horizon_steps": self.N, "prediction_step_s": self.h, "horizon_s": self.N * self.h,
             "Q": self.Q.tolist(), "R": self.R, "terminal_level": str(self.cert.level_exact),

@@ -44,6 +44,13 @@ class HorizonSearch:
     tried: tuple[tuple[int, bool, str], ...] = field(default_factory=tuple)
 
     def to_dict(self) -> dict[str, Any]:
+        """The search (shortest feasible horizon, the one used, every horizon tried) as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         return {"shortest_feasible": self.n_min, "used": self.n_used,
                 "rule": f"N_min + max({HORIZON_MARGIN_MIN}, ceil({HORIZON_MARGIN} N_min)); N_min by doubling then bisection",
                 "tried": [{"N": n, "feasible": f, "status": s} for n, f, s in self.tried]}

@@ -38,8 +38,9 @@ import scipy.linalg
 
 from verify.errors import IllPosedError, InputError
 from verify.model import FlatModel
-from verify.control._compile import to_casadi
-from verify.control._ocp import IpoptOCP
+from verify.control.codegen import to_casadi
+from verify.control.ocp import IpoptOCP
+from verify.numeric.arrays import readonly
 from verify.control.fmpc import TERMINAL_MARGIN, U_MARGIN
 
 __all__ = ["ALPHA_BACKOFF", "KAPPA_FRACTION", "QMPC", "RAY_COUNT", "TerminalIngredients", "terminal_ingredients"]
@@ -67,6 +68,13 @@ class TerminalIngredients:
     limited_by: str
 
     def to_dict(self) -> dict[str, Any]:
+        """The terminal ingredients (linearisation, K, P, alpha and what limited it) as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         return {"A_lin": self.A.tolist(), "B_lin": self.B.reshape(-1).tolist(), "K": self.K.tolist(),
                 "P": self.P.tolist(), "kappa": self.kappa, "alpha": self.alpha,
                 "alpha_input_bound": self.alpha_input,
@@ -145,9 +153,7 @@ def terminal_ingredients(model: FlatModel, *, Q: Any = 10.0, R: float = 10.0,
         alpha_s = math.inf
     limited = "input bound |Kx| <= u_bar" if alpha1 <= alpha_s else "linearisation error"
     alpha = backoff * min(alpha1, alpha_s)
-    ro = [np.array(a) for a in (Al, Bl, K, P)]
-    for a in ro:
-        a.setflags(write=False)
+    ro = [readonly(a, dtype=None) for a in (Al, Bl, K, P)]
     return TerminalIngredients(A=ro[0], B=ro[1], K=ro[2], P=ro[3], kappa=kappa, alpha=alpha,
                                alpha_input=alpha1, alpha_sampled=alpha_s, limited_by=limited)
 
@@ -220,15 +226,31 @@ class QMPC:
         self.infeasible_steps = 0
 
     def reset(self, x0: Sequence[float]) -> None:
+        """See :meth:`verify.control.base.Controller.reset`."""
         self.ocp.reset()
         self._started = False
         self.infeasible_steps = 0
         self._last = {}
 
     def solve_at(self, x: Sequence[float], *, cold: bool = True) -> Any:
+        """Solve the MPC problem from ``x`` alone (not a step of a run).
+
+        Parameters
+        ----------
+        x
+            The state.
+        cold
+            Start IPOPT without the previous solution.
+
+        Returns
+        -------
+        object
+            The solver's solution record (:class:`verify.control.ocp.IpoptOCP` ``solve``).
+        """
         return self.ocp.solve(np.asarray(x, dtype=float), cold=cold)
 
     def step(self, x: Sequence[float]) -> float:
+        """See :meth:`verify.control.base.Controller.step`."""
         sol = self.ocp.solve(np.array(x, dtype=float), cold=not self._started, shift=self.dt / self.h)
         self._started = True
         if sol.feasible:
@@ -242,12 +264,14 @@ class QMPC:
         return u
 
     def diagnostics(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.diagnostics`."""
         d = dict(self._last)
         plan = self.ocp.plan()
         d["terminal"] = float(plan[1][-1] @ self.term.P @ plan[1][-1]) if plan is not None else None
         return d
 
     def settings(self) -> dict[str, Any]:
+        """See :meth:`verify.control.base.Controller.settings`."""
         return {
             "horizon_steps": self.N, "prediction_step_s": self.h, "horizon_s": self.N * self.h,
             "rk4_substeps": self.M, "Q": self.Q.tolist(), "R": self.R,

@@ -90,6 +90,18 @@ class SimulationResult:
                 "first": float(c[0]), "max_after_first": float(c[1:].max()) if c.size > 1 else float("nan")}
 
     def to_dict(self, *, include_trace: bool = True) -> dict[str, Any]:
+        """The run as a JSON-serialisable dict (the ``verify simulate --json`` object).
+
+        Parameters
+        ----------
+        include_trace
+            Include the per-step diagnostics.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings.
+        """
         d: dict[str, Any] = {
             "applicable": True,
             "controller": self.controller,
@@ -269,7 +281,7 @@ def build_controller(model: Any, controller: str, x0: Sequence[float], *, dt: fl
         cert.require_model(model)
         setup["certificate"] = cert.summary()
     if controller == "clf":
-        from verify.gains.core import load_gain
+        from verify.gains import load_gain
         from verify.control.clf import CLFController
 
         assert cert is not None

@@ -5,7 +5,7 @@ For a hidden neuron :math:`j` of layer :math:`k` with pre-activation
 .. math::
     \hat z_j = w_j^\top h_{k-1} + b_j, \qquad h_0 = x,
 
-and valid bounds :math:`l_j \le \hat z_j \le u_j` over the input box (from :mod:`verify.bounds.core`),
+and valid bounds :math:`l_j \le \hat z_j \le u_j` over the input box (from :mod:`verify.bounds`),
 the post-activation :math:`z_j = \max(0, \hat z_j)` is encoded, for an *unstable* neuron
 (:math:`l_j < 0 < u_j`), by
 
@@ -46,13 +46,23 @@ from typing import Any, Literal
 import numpy as np
 import pyomo.environ as pyo
 
-from verify.bounds.core import NeuronBounds
+from verify.bounds.types import NeuronBounds
 from verify.errors import DimensionError, InputError
 from verify.network.core import ReluNetwork
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["FORMULATIONS", "NetworkBlock", "add_network_block"]
+__all__ = [
+    "FORMULATIONS",
+    "NetworkBlock",
+    "add_cuts",
+    "add_network_block",
+    "add_partial_block",
+    "ellipsoid_model",
+    "epigraph_model",
+    "neuron_model",
+    "output_model",
+]
 
 Neuron = tuple[int, int]
 
@@ -93,6 +103,7 @@ class NetworkBlock:
 
     @property
     def n_binaries(self) -> int:
+        """The number of binaries :math:`\\delta_j` in the block."""
         return len(self.binaries)
 
 
@@ -218,8 +229,8 @@ def add_network_block(
     net
         The network.
     bounds
-        Valid neuron bounds over the input box, for this network (:func:`verify.bounds.core.interval_bounds`
-        or :func:`verify.bounds.core.lp_tightened_bounds`). The inputs are bounded by its box.
+        Valid neuron bounds over the input box, for this network (:func:`verify.bounds.interval_bounds`
+        or :func:`verify.bounds.lp_tightened_bounds`). The inputs are bounded by its box.
     inputs
         Optional Pyomo variables or expressions (a sequence or an indexed var, in the order of
         ``net.inputs``) linked to the block's inputs by equality constraints.
@@ -281,7 +292,24 @@ def add_partial_block(
     layer: int,
 ) -> tuple[NetworkBlock, list[Any]]:
     """Encode hidden layers ``0..layer-1`` only and return the pre-activation expressions of
-    layer ``layer`` (the output if ``layer`` is the last layer). Used for per-neuron MILP bounds."""
+    layer ``layer`` (the output if ``layer`` is the last layer). Used for per-neuron MILP bounds.
+
+    Parameters
+    ----------
+    model_or_block
+        A Pyomo ``ConcreteModel`` or block.
+    name
+        Name of the new block (must not exist yet).
+    net, bounds
+        The network and valid neuron bounds for it.
+    layer
+        The layer whose pre-activations are returned (``0..len(net.weights) - 1``).
+
+    Returns
+    -------
+    (NetworkBlock, list)
+        The block (``output`` is ``None``) and one Pyomo expression per neuron of ``layer``.
+    """
     L = len(net.weights)
     if isinstance(layer, bool) or not isinstance(layer, int) or not 0 <= layer < L:
         raise InputError(f"layer: expected an integer in 0..{L - 1}, found {layer!r}")
@@ -304,6 +332,199 @@ def add_partial_block(
         binaries=MappingProxyType(bins),
     )
     return nb, [blk.target[j] for j in range(W.shape[0])]
+
+
+# ------------------------------------------------------------------------------------------------
+# Whole models built on the block: the formulations the stages solve (solved by verify.solvers)
+# ------------------------------------------------------------------------------------------------
+def output_model(
+    net: ReluNetwork,
+    bounds: NeuronBounds,
+    *,
+    sense: Literal["min", "max"],
+    objective_reduction: bool = True,
+    cut: float | None = None,
+) -> tuple[Any, NetworkBlock]:
+    r"""The MILP :math:`\min / \max\ y` over the big-M block of ``net`` on the box of ``bounds``.
+
+    With ``cut`` the valid constraint :math:`y \ge \text{cut}` (max; :math:`y \le \text{cut}` for
+    min) is added: a value known to be attained, minus a margin, so the optimum satisfies it.
+
+    Parameters
+    ----------
+    net, bounds
+        The network and valid neuron bounds over the box.
+    sense
+        ``'min'`` or ``'max'``.
+    objective_reduction
+        Build the block with ``objective_sense=sense`` (see the module docstring).
+    cut
+        The incumbent cut's right-hand side, or ``None`` for none.
+
+    Returns
+    -------
+    (model, NetworkBlock)
+        The Pyomo model (block ``net``, objective ``obj``, optional ``incumbent_cut``) and its block.
+    """
+    m = pyo.ConcreteModel()
+    nb = add_network_block(m, "net", net, bounds, objective_sense=sense if objective_reduction else None)
+    m.obj = pyo.Objective(expr=nb.output, sense=pyo.maximize if sense == "max" else pyo.minimize)
+    if cut is not None:
+        if sense == "max":
+            m.incumbent_cut = pyo.Constraint(expr=nb.output >= cut)
+        else:
+            m.incumbent_cut = pyo.Constraint(expr=nb.output <= cut)
+    return m, nb
+
+
+def neuron_model(
+    net: ReluNetwork,
+    bounds: NeuronBounds,
+    layer: int,
+    neuron: int,
+    *,
+    sense: Literal["min", "max"],
+) -> tuple[Any, NetworkBlock, float | None]:
+    r"""The MILP :math:`\min / \max\ \hat z_j` of neuron ``(layer, neuron)`` over the big-M
+    encoding of the layers before it (:func:`add_partial_block`).
+
+    Parameters
+    ----------
+    net, bounds
+        The network and valid neuron bounds over the box.
+    layer, neuron
+        The neuron (``layer`` = the last layer for the output).
+    sense
+        ``'min'`` or ``'max'``.
+
+    Returns
+    -------
+    (model, NetworkBlock, constant)
+        ``constant`` is the value of the pre-activation when no active input reaches the neuron
+        (then the model has no objective and need not be solved), else ``None``.
+
+    Raises
+    ------
+    InputError
+        ``neuron`` is not an index of the layer.
+    """
+    m = pyo.ConcreteModel()
+    nb, targets = add_partial_block(m, "net", net, bounds, layer)
+    if isinstance(neuron, bool) or not isinstance(neuron, (int, np.integer)) or not 0 <= neuron < len(targets):
+        raise InputError(f"neuron: expected an integer in 0..{len(targets) - 1}, found {neuron!r}")
+    target = targets[int(neuron)]
+    if not isinstance(target, float) and target.polynomial_degree() == 0:
+        target = float(pyo.value(target))
+    if isinstance(target, float):  # no active input reaches this neuron: a constant
+        return m, nb, target
+    m.obj = pyo.Objective(expr=target, sense=pyo.maximize if sense == "max" else pyo.minimize)
+    return m, nb, None
+
+
+def ellipsoid_model(
+    net: ReluNetwork,
+    bounds: NeuronBounds,
+    T: np.ndarray,
+    box: np.ndarray,
+    *,
+    sign: int,
+) -> tuple[Any, NetworkBlock, list[Any]]:
+    r"""The MILP :math:`\max\ s\,N(x)` s.t. :math:`x = T z`, :math:`|z_i| \le \text{box}_i`, over
+    the big-M block (``objective_sense`` reduction) and a constraint list ``cuts`` to which
+    :func:`add_cuts` adds :math:`a^\top z \le r` (the polyhedral outer approximation of an
+    ellipsoid in :mod:`verify.level.inclusion`).
+
+    Parameters
+    ----------
+    net, bounds
+        The network and valid neuron bounds (valid where the encoding has to be exact).
+    T
+        The map ``x = T z`` (``net.n_inputs x n``).
+    box
+        Half-widths of the box of ``z`` (length ``n``).
+    sign
+        ``+1`` (maximise the output) or ``-1`` (minimise it).
+
+    Returns
+    -------
+    (model, NetworkBlock, z)
+        The model, its block, and the variables ``z``.
+    """
+    n = T.shape[1]
+    m = pyo.ConcreteModel()
+    m.z = pyo.Var(range(n), bounds=lambda _m, i: (-float(box[i]), float(box[i])))
+    x_exprs = []
+    for row in T:
+        nz = [i for i in range(n) if row[i] != 0.0]
+        x_exprs.append(pyo.quicksum(float(row[i]) * m.z[i] for i in nz) if nz else 0.0)
+    nb = add_network_block(m, "net", net, bounds, inputs=x_exprs, objective_sense="max" if sign > 0 else "min")
+    m.cuts = pyo.ConstraintList()
+    m.obj = pyo.Objective(expr=nb.output, sense=pyo.maximize if sign > 0 else pyo.minimize)
+    return m, nb, [m.z[i] for i in range(n)]
+
+
+def add_cuts(model: Any, z: Sequence[Any], cuts: Sequence[tuple[np.ndarray, float]]) -> None:
+    r"""Add the cuts :math:`a^\top z \le r` to the constraint list ``model.cuts``.
+
+    Parameters
+    ----------
+    model
+        A model of :func:`ellipsoid_model`.
+    z
+        Its variables ``z``.
+    cuts
+        Pairs ``(a, r)``.
+    """
+    for a, rhs in cuts:
+        nz = [i for i in range(len(z)) if a[i] != 0.0]
+        model.cuts.add(pyo.quicksum(float(a[i]) * z[i] for i in nz) <= float(rhs))
+
+
+def epigraph_model(
+    net: ReluNetwork,
+    bounds: NeuronBounds,
+    T: np.ndarray,
+    P: np.ndarray,
+    half: np.ndarray | None,
+    *,
+    sign: float,
+    beta: float,
+) -> tuple[Any, list[Any]]:
+    r"""The MIQP of eq:InvarianceMIQP in epigraph form, for one sign :math:`s`:
+
+    .. math::
+        \min_{z, t}\ t \quad\text{s.t.}\quad t \ge z^\top P z,\quad x = T z,\quad
+        y = N(x)\ \text{(big-M)},\quad s\,y \ge \beta,\quad |z_i| \le \text{half}_i.
+
+    Parameters
+    ----------
+    net, bounds
+        The network and valid neuron bounds over the workspace box.
+    T, P
+        The input map and the (scaled) quadratic form.
+    half
+        Half-widths of the box of ``z``, or ``None`` for free ``z``.
+    sign
+        ``+1.0`` or ``-1.0``.
+    beta
+        The tightened bound.
+
+    Returns
+    -------
+    (model, z)
+        The model (quadratic constraint ``epigraph``: for a MIQP solver such as SCIP) and ``z``.
+    """
+    n = T.shape[1]
+    m = pyo.ConcreteModel()
+    zb = (lambda _m, i: (-float(half[i]), float(half[i]))) if half is not None else (lambda _m, i: (None, None))
+    m.z = pyo.Var(range(n), bounds=zb)
+    m.t = pyo.Var(bounds=(0.0, None))
+    inputs = [sum(float(T[r, j]) * m.z[j] for j in range(n) if T[r, j] != 0.0) for r in range(T.shape[0])]
+    blk = add_network_block(m, "net", net, bounds, inputs=inputs)
+    m.epigraph = pyo.Constraint(expr=m.t >= sum(float(P[i, j]) * m.z[i] * m.z[j] for i in range(n) for j in range(n)))
+    m.violation = pyo.Constraint(expr=sign * blk.output >= beta)
+    m.obj = pyo.Objective(expr=m.t, sense=pyo.minimize)
+    return m, [m.z[i] for i in range(n)]
 
 
 #: Formulations by name (one for now; the dict is where alternatives go, as in OMLT).

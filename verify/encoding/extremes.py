@@ -2,7 +2,11 @@
 
 :func:`output_range` solves two MILPs (minimise and maximise the output over the big-M encoding
 with LP-tightened bounds, gap 0) and re-evaluates each arg point with ``net.forward``. The result
-is plain data: the toolkit never sees a solver object.
+is plain data: the toolkit never sees a solver object. :func:`milp_tightened_bounds` tightens the
+neurons still unstable after LP tightening by per-neuron MILPs (:func:`neuron_extreme`) with a
+time/node budget: the MIP dual bound, padded (valid also on a limit, but a floating-point value,
+hence ``MILP_BOUND_PAD``). The models are built by :mod:`verify.encoding.bigm` and solved by
+:func:`verify.solvers.highs.solve_model`.
 
 What makes the MILPs fast (all exact; measured in ``bench/bench_milp.py`` against an OMLT-style
 big-M with interval bounds and a binary per neuron):
@@ -23,28 +27,32 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import pyomo.environ as pyo
+from numpy.typing import ArrayLike
 
-from verify.numeric import tolerances as tol
-from verify.bounds.core import NeuronBounds, check_box, interval_bounds, lp_tightened_bounds
+from verify.bounds.interval import intersect_propagate, interval_bounds
+from verify.bounds.lp import lp_tightened_bounds
+from verify.bounds.types import NeuronBounds, check_box
+from verify.encoding.bigm import NetworkBlock, neuron_model, output_model
 from verify.errors import InputError
 from verify.network.core import ReluNetwork
-from verify.encoding.bigm import add_network_block, add_partial_block
+from verify.numeric import tolerances as tol
+from verify.numeric.arrays import readonly_or_none
 from verify.solvers.highs import SolveResult, solve_model
+from verify.solvers.options import check_limit, check_nonneg
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["ExtremeResult", "RangeResult", "best_sample", "network_extreme", "neuron_extreme", "output_range"]
+__all__ = [
+    "ExtremeResult",
+    "RangeResult",
+    "best_sample",
+    "milp_tightened_bounds",
+    "network_extreme",
+    "neuron_extreme",
+    "output_range",
+]
 
 ExtremeStatus = Literal["optimal", "inaccurate", "infeasible", "unbounded", "time_limit", "node_limit", "error"]
-
-
-def _readonly(a: np.ndarray | None) -> np.ndarray | None:
-    if a is None:
-        return None
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,10 +93,11 @@ class ExtremeResult:
     iterations: int | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "point", _readonly(self.point))
+        object.__setattr__(self, "point", readonly_or_none(self.point))
 
     @property
     def optimal(self) -> bool:
+        """Whether the status is ``'optimal'``."""
         return self.status == "optimal"
 
     def __eq__(self, other: object) -> bool:
@@ -97,6 +106,7 @@ class ExtremeResult:
     __hash__ = None  # type: ignore[assignment]
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         return {
             "sense": self.sense,
             "status": self.status,
@@ -111,6 +121,7 @@ class ExtremeResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ExtremeResult:
+        """The inverse of :meth:`to_dict`."""
         pt = d.get("point")
         return cls(d["sense"], d["status"], d.get("value"), d.get("bound"),
                    None if pt is None else np.asarray(pt, dtype=float), d.get("point_value"),
@@ -156,6 +167,7 @@ class RangeResult:
     __hash__ = None  # type: ignore[assignment]
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         return {
             "status": self.status,
             "minimum": self.minimum.to_dict(),
@@ -163,14 +175,6 @@ class RangeResult:
             "n_binaries": list(self.n_binaries),
             "bounds_method": self.bounds_method,
         }
-
-
-def _check_limit(name: str, value: float | None) -> float | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise InputError(f"{name}: expected a positive number or None, found {value!r}")
-    return float(value)
 
 
 def _affine_cell(net: ReluNetwork, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -211,7 +215,7 @@ def best_sample(
 
     The value is ``net.forward`` at a point of the box (a witness), whatever the LP accuracy.
     """
-    from verify.solvers.highs import HighsLP
+    from verify.solvers.lp import HighsLP
 
     d = lo.size
     rng = np.random.default_rng(seed)
@@ -239,7 +243,7 @@ def best_sample(
     return best_x, best_y
 
 
-def _set_start(net: ReluNetwork, nb: Any, x: np.ndarray) -> None:
+def _set_start(net: ReluNetwork, nb: NetworkBlock, x: np.ndarray) -> None:
     """Set every variable of the block to its value at the input ``x`` (a feasible MIP start)."""
     pres = net.pre_activations(x)
     for xi, v in zip(nb.inputs, x):
@@ -277,18 +281,15 @@ def network_extreme(
     if sense not in ("min", "max"):
         raise InputError(f"sense: expected 'min' or 'max', found {sense!r}")
     lo, hi = bounds.input_lower, bounds.input_upper
-    m = pyo.ConcreteModel()
-    nb = add_network_block(m, "net", net, bounds, objective_sense=sense if objective_reduction else None)
-    m.obj = pyo.Objective(expr=nb.output, sense=pyo.maximize if sense == "max" else pyo.minimize)
     sample = None
+    cut = None
     if incumbent_cut:
         sample = best_sample(net, lo, hi, sense)
         s = sample[1]
         margin = cut_margin * (1.0 + abs(s))
-        if sense == "max":
-            m.incumbent_cut = pyo.Constraint(expr=nb.output >= s - margin)
-        else:
-            m.incumbent_cut = pyo.Constraint(expr=nb.output <= s + margin)
+        cut = s - margin if sense == "max" else s + margin
+    m, nb = output_model(net, bounds, sense=sense, objective_reduction=objective_reduction, cut=cut)
+    if sample is not None:
         _set_start(net, nb, sample[0])
     res = solve_model(m, point_vars=nb.inputs, time_limit=time_limit, node_limit=node_limit,
                       warmstart=incumbent_cut)
@@ -331,8 +332,8 @@ def _extreme_from(
 
 def output_range(
     net: ReluNetwork,
-    lower: Any,
-    upper: Any,
+    lower: ArrayLike,
+    upper: ArrayLike,
     *,
     time_limit: float | None = None,
     bounds: NeuronBounds | None = None,
@@ -358,9 +359,9 @@ def output_range(
     bounds
         Precomputed neuron bounds for this box (default: computed per ``tighten``).
     tighten
-        ``'lp'`` (:func:`verify.bounds.core.lp_tightened_bounds`, default) or ``'interval'``.
+        ``'lp'`` (:func:`verify.bounds.lp_tightened_bounds`, default) or ``'interval'``.
     split_budget
-        LPs per neuron bound for ``tighten='lp'`` (see :func:`verify.bounds.core.lp_tightened_bounds`).
+        LPs per neuron bound for ``tighten='lp'`` (see :func:`verify.bounds.lp_tightened_bounds`).
     point_tol
         Tolerance of the re-evaluation check (``tolerances.MILP_POINT_TOL``).
     objective_reduction
@@ -373,7 +374,7 @@ def output_range(
     RangeResult
     """
     lo, hi = check_box(net, lower, upper)
-    time_limit = _check_limit("time_limit", time_limit)
+    time_limit = check_limit("time_limit", time_limit)
     if not (isinstance(point_tol, (int, float)) and not isinstance(point_tol, bool) and point_tol >= 0 and math.isfinite(point_tol)):
         raise InputError(f"point_tol: expected a finite number >= 0, found {point_tol!r}")
     if tighten not in ("lp", "interval"):
@@ -416,14 +417,80 @@ def neuron_extreme(
     the MIP dual bound (valid on a limit too)."""
     if sense not in ("min", "max"):
         raise InputError(f"sense: expected 'min' or 'max', found {sense!r}")
-    m = pyo.ConcreteModel()
-    nb, targets = add_partial_block(m, "net", net, bounds, layer)
-    if isinstance(neuron, bool) or not isinstance(neuron, (int, np.integer)) or not 0 <= neuron < len(targets):
-        raise InputError(f"neuron: expected an integer in 0..{len(targets) - 1}, found {neuron!r}")
-    target = targets[int(neuron)]
-    if not isinstance(target, float) and target.polynomial_degree() == 0:
-        target = float(pyo.value(target))
-    if isinstance(target, float):  # no active input reaches this neuron: a constant
-        return SolveResult("optimal", target, target, None, 0.0, sense, "constant objective")
-    m.obj = pyo.Objective(expr=target, sense=pyo.maximize if sense == "max" else pyo.minimize)
+    m, nb, constant = neuron_model(net, bounds, layer, neuron, sense=sense)
+    if constant is not None:  # no active input reaches this neuron
+        return SolveResult("optimal", constant, constant, None, 0.0, sense, "constant objective")
     return solve_model(m, point_vars=nb.inputs, time_limit=time_limit, node_limit=node_limit)
+
+
+def milp_tightened_bounds(
+    net: ReluNetwork,
+    b: NeuronBounds,
+    *,
+    time_limit: float | None = None,
+    node_limit: int | None = None,
+    pad: float = tol.MILP_BOUND_PAD,
+) -> NeuronBounds:
+    """Tighten each neuron of layers >= 2 still unstable (and the output) by MILP.
+
+    Layer by layer, two MILPs per neuron (:func:`neuron_extreme`) over the big-M encoding of the
+    previous layers, with this budget each; the MIP dual bound (valid also on a limit) is padded
+    by ``pad * (1 + |bound|)`` and intersected with the bound given. After each layer the later
+    layers' interval bounds are recomputed and intersected too. Typically run on the result of
+    :func:`verify.bounds.lp.lp_tightened_bounds`.
+
+    Parameters
+    ----------
+    net
+        The network.
+    b
+        Valid bounds of ``net`` over the box (their box is the MILPs' box).
+    time_limit
+        Seconds per MILP, ``None`` for none.
+    node_limit
+        Branch-and-bound nodes per MILP, ``None`` for none.
+    pad
+        Relative and absolute padding of MILP bounds (``tolerances.MILP_BOUND_PAD``; larger is
+        safer: the MIP dual bound is a floating-point value).
+
+    Returns
+    -------
+    NeuronBounds
+        With ``method='milp'``, enclosed by ``b``.
+
+    Raises
+    ------
+    InputError
+        A limit that is not positive, or a negative ``pad``.
+    """
+    pad = check_nonneg("pad", pad)
+    time_limit = check_limit("time_limit", time_limit)
+    if node_limit is not None and (isinstance(node_limit, bool) or not isinstance(node_limit, int) or node_limit < 1):
+        raise InputError(f"node_limit: expected a positive integer, found {node_limit!r}")
+    b.check_network(net)
+    lowers = [np.array(a) for a in b.lower]
+    uppers = [np.array(a) for a in b.upper]
+    out_lo, out_hi = b.output_lower, b.output_upper
+    L = len(net.weights)
+    lo, hi = b.input_lower, b.input_upper
+    for k in range(1, L):
+        cur = NeuronBounds(lo, hi, tuple(lowers), tuple(uppers), out_lo, out_hi, "milp", b.stable_tol)
+        todo = [0] if k == L - 1 else [int(j) for j in np.nonzero(cur.unstable[k])[0]]
+        for j in todo:
+            for sense in ("min", "max"):
+                res = neuron_extreme(net, cur, k, j, sense=sense, time_limit=time_limit, node_limit=node_limit)
+                if res.bound is None or res.status not in ("optimal", "time_limit", "node_limit"):
+                    continue  # 'infeasible' over a non-empty box is a numerical failure: bound kept
+                margin = pad * (1.0 + abs(res.bound))
+                if k == L - 1:
+                    if sense == "min":
+                        out_lo = max(out_lo, res.bound - margin)
+                    else:
+                        out_hi = min(out_hi, res.bound + margin)
+                elif sense == "min":
+                    lowers[k][j] = max(lowers[k][j], res.bound - margin)
+                else:
+                    uppers[k][j] = min(uppers[k][j], res.bound + margin)
+        if k < L - 1:
+            out_lo, out_hi = intersect_propagate(net, lo, hi, lowers, uppers, k + 1, out_lo, out_hi)
+    return NeuronBounds(lo, hi, tuple(lowers), tuple(uppers), out_lo, out_hi, "milp", b.stable_tol)

@@ -73,15 +73,20 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from verify.bounds.core import NeuronBounds, interval_bounds, lp_tightened_bounds
+from verify.bounds.interval import interval_bounds
+from verify.bounds.lp import lp_tightened_bounds
+from verify.bounds.types import NeuronBounds
 from verify.errors import InputError
-from verify.level.core import LevelProblem
+from verify.level.problem import LevelProblem
 from verify.network import ReluNetwork
 from verify.numeric.tolerances import BIGM_PAD
+
+if TYPE_CHECKING:
+    from verify.solvers.highs import SolveResult
 
 log = logging.getLogger(__name__)
 
@@ -164,9 +169,11 @@ class InclusionSearchResult:
 
     @property
     def refuted(self) -> bool:
+        """Whether the search found a re-evaluated counterexample."""
         return self.status == "refuted"
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         return {
             "status": self.status,
             "point": None if self.point is None else [repr(float(v)) for v in self.point],
@@ -182,6 +189,7 @@ class InclusionSearchResult:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> InclusionSearchResult:
+        """The inverse of :meth:`to_dict`."""
         for key in ("status", "level", "rounds", "cuts"):
             if key not in d:
                 raise InputError(f"inclusion search result: missing key '{key}'")
@@ -408,40 +416,28 @@ def _search_bounds(problem: LevelProblem, ell: _Ellipsoid, tighten: str) -> Neur
 # The MILP
 # ----------------------------------------------------------------------------------------------
 class _SignModel:
-    """``max s N(Tz)`` over the network block and the current polyhedron (Pyomo, built once)."""
+    """``max s N(Tz)`` over the network block and the current polyhedron (built once by
+    :func:`verify.encoding.bigm.ellipsoid_model`, solved by :func:`verify.solvers.highs.solve_model`)."""
 
     def __init__(self, problem: LevelProblem, bounds: NeuronBounds, ell: _Ellipsoid, sign: int) -> None:
-        import pyomo.environ as pyo
+        from verify.encoding.bigm import ellipsoid_model  # lazy: Pyomo only when the search runs
 
-        from verify.encoding.bigm import add_network_block
-
-        n, T = problem.n, problem.T
+        n = problem.n
         box = np.array([ell.support(e) for e in np.eye(n)]) * (1.0 + CUT_SLACK)
-        m = pyo.ConcreteModel()
-        m.z = pyo.Var(range(n), bounds=lambda _m, i: (-float(box[i]), float(box[i])))
-        x_exprs = []
-        for row in T:
-            nz = [i for i in range(n) if row[i] != 0.0]
-            x_exprs.append(pyo.quicksum(float(row[i]) * m.z[i] for i in nz) if nz else 0.0)
-        self.block = add_network_block(m, "net", problem.network, bounds, inputs=x_exprs,
-                                       objective_sense="max" if sign > 0 else "min")
-        m.cuts = pyo.ConstraintList()
-        m.obj = pyo.Objective(expr=self.block.output, sense=pyo.maximize if sign > 0 else pyo.minimize)
-        self.model, self.sign, self.n = m, sign, n
+        self.model, self.block, self.z = ellipsoid_model(problem.network, bounds, problem.T, box, sign=sign)
+        self.sign, self.n = sign, n
         self.n_cuts = 0
 
     def add_cuts(self, cuts: Sequence[tuple[np.ndarray, float]]) -> None:
-        import pyomo.environ as pyo
+        from verify.encoding.bigm import add_cuts
 
-        for a, rhs in cuts:
-            nz = [i for i in range(self.n) if a[i] != 0.0]
-            self.model.cuts.add(pyo.quicksum(float(a[i]) * self.model.z[i] for i in nz) <= float(rhs))
+        add_cuts(self.model, self.z, cuts)
         self.n_cuts += len(cuts)
 
-    def solve(self, time_limit: float | None) -> Any:
+    def solve(self, time_limit: float | None) -> SolveResult:
         from verify.solvers.highs import solve_model
 
-        return solve_model(self.model, point_vars=[self.model.z[i] for i in range(self.n)], time_limit=time_limit)
+        return solve_model(self.model, point_vars=self.z, time_limit=time_limit)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -494,7 +490,7 @@ def search_inclusion_counterexample(
     max_rounds
         MILP solves allowed (both signs together).
     tighten
-        Big-M bounds: ``'lp'`` (:func:`verify.bounds.core.lp_tightened_bounds` from the
+        Big-M bounds: ``'lp'`` (:func:`verify.bounds.lp_tightened_bounds` from the
         ellipsoid-tightened interval bounds, default) or ``'interval'``.
     progress
         Called as ``progress(rounds, max_rounds)`` after each MILP.
@@ -506,7 +502,7 @@ def search_inclusion_counterexample(
     Raises
     ------
     InputError
-        ``problem`` is not a :class:`verify.level.core.LevelProblem`, ``c`` is not a positive finite
+        ``problem`` is not a :class:`verify.level.problem.LevelProblem`, ``c`` is not a positive finite
         number, or an option is out of range.
     """
     t0 = time.perf_counter()

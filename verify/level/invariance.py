@@ -45,9 +45,10 @@ import scipy.integrate
 import scipy.linalg
 
 from verify.errors import DimensionError, DomainError, IllPosedError, InputError, SolverError
+from verify.numeric.arrays import readonly
 
 if TYPE_CHECKING:  # pragma: no cover
-    from verify.gains.core import Gain
+    from verify.gains import Gain
     from verify.model import FlatModel
 
 logger = logging.getLogger(__name__)
@@ -64,12 +65,6 @@ SIM_ATOL = 1e-12
 #: Trajectories per solve_ivp call (one vectorised system). Larger is faster and needs tighter
 #: scaled tolerances.
 SIM_BATCH = 500
-
-
-def _readonly(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -132,7 +127,7 @@ class InvarianceReport:
 
     def __post_init__(self) -> None:
         for name in ("worst_decay_state", "worst_input_state", "worst_V_state"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
 
     def to_dict(self) -> dict[str, Any]:
@@ -244,7 +239,7 @@ def simulate_invariance(
     model
         The flat model (:func:`verify.model.load_model`).
     gain
-        Gain with ``K``, ``P``, ``kappa`` (:func:`verify.gains.core.load_gain`).
+        Gain with ``K``, ``P``, ``kappa`` (:func:`verify.gains.load_gain`).
     level
         The level c of X_K = {x : V_x(x) <= c}.
     samples

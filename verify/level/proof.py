@@ -31,7 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from verify.errors import SolverError
-from verify.level.core import LevelProblem
+from verify.level.problem import LevelProblem
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +51,8 @@ class ProofError(SolverError):
 
 @dataclass(frozen=True)
 class InclusionTree:
+    """The activation tree that proves the inclusion (its nodes and leaves, as data for the kernel)."""
+
     nodes: list[dict[str, Any]]
     leaves: int
     full_leaves: int

@@ -1,9 +1,9 @@
 r"""SCIP cross-check of the invariant level: the MIQP of eq:InvarianceMIQP solved by SCIP.
 
-An optional, independent third route to the level of :mod:`verify.level.core` (its ``qp`` method uses
+An optional, independent third route to the level of :mod:`verify.level` (its ``qp`` method uses
 the region enumeration, its ``miqp`` method a hand-written branch and bound over HiGHS QPs). Here
 the network is the big-M Pyomo block of :func:`verify.encoding.bigm.add_network_block` and the
-whole problem goes to SCIP (pyscipopt, through Pyomo's ``scip_direct``). For each sign
+whole problem (:func:`verify.encoding.bigm.epigraph_model`) goes to SCIP (:func:`verify.solvers.scip.solve_scip`). For each sign
 :math:`s = \pm 1`
 
 .. math::
@@ -12,7 +12,7 @@ whole problem goes to SCIP (pyscipopt, through Pyomo's ``scip_direct``). For eac
 
 with :math:`\beta = \bar u / u_{scale} - \epsilon`, the quadratic epigraph as a (convex) quadratic
 constraint, and :math:`z` boxed by :math:`|z_i| \le \sqrt{c_f (P^{-1})_{ii}}`, where :math:`c_f`
-is the best workspace face (in closed form, :func:`verify.level.core.workspace_faces`): a network point
+is the best workspace face (in closed form, :func:`verify.level.result.workspace_faces`): a network point
 below :math:`c_f` lies in that box, and one above it does not change the level. The level is the
 minimum of the two solves and the faces.
 
@@ -36,7 +36,12 @@ from typing import Any
 import numpy as np
 
 from verify.errors import InputError, SolverError
-from verify.level.core import LevelProblem, LevelResult, _best_face, _check_origin, _finish
+from verify.bounds.interval import interval_bounds
+from verify.bounds.types import NeuronBounds
+from verify.encoding.bigm import epigraph_model
+from verify.level.problem import LevelProblem
+from verify.level.result import LevelResult, best_face, check_origin, finish
+from verify.solvers.scip import require_scip, scip_available, solve_scip
 
 logger = logging.getLogger(__name__)
 
@@ -55,79 +60,27 @@ SCIP_FEASTOL = 1e-9
 #: this fraction of the scale, solved again scaled by that optimum. Smaller solves again less often.
 RESCALE_BELOW = 0.1
 
-_INSTALL_HINT = "the SCIP cross-check needs pyscipopt: pip install 'flatcert[scip]' (or pip install pyscipopt)"
 
-
-def scip_available() -> bool:
-    """Whether pyscipopt imports and Pyomo's ``scip_direct`` interface finds it."""
-    try:
-        _solver()
-    except ImportError:
-        return False
-    return True
-
-
-def _solver() -> Any:
-    try:
-        import pyscipopt  # noqa: F401
-    except ImportError as exc:
-        raise ImportError(_INSTALL_HINT) from exc
-    import pyomo.environ  # noqa: F401 - registers the solver plugins with the factory
-    from pyomo.contrib.solver.common.factory import SolverFactory
-
-    opt = SolverFactory("scip_direct")
-    if not opt.available():
-        raise ImportError(f"{_INSTALL_HINT} (Pyomo's scip_direct reports {opt.available()})")
-    return opt
-
-
-def _int_or_none(info: Any, key: str) -> int | None:
-    try:
-        return int(info[key])
-    except (KeyError, TypeError, ValueError):
-        return None
-
-
-def _solve_sign(problem: LevelProblem, sgn: float, half: np.ndarray | None, bounds: Any,
+def _solve_sign(problem: LevelProblem, sgn: float, half: np.ndarray | None, bounds: NeuronBounds,
                 time_limit: float | None, scale: float) -> dict[str, Any]:
     """One SCIP solve for the sign ``sgn``; a dict with status, primal, dual and the point."""
-    import pyomo.environ as pyo
-    from pyomo.contrib.solver.common.results import TerminationCondition as TC
-
-    from verify.encoding.bigm import add_network_block
-
-    n, T, P = problem.n, problem.T, problem.P / scale
-    m = pyo.ConcreteModel()
-    zb = (lambda _m, i: (-float(half[i]), float(half[i]))) if half is not None else (lambda _m, i: (None, None))
-    m.z = pyo.Var(range(n), bounds=zb)
-    m.t = pyo.Var(bounds=(0.0, None))
-    inputs = [sum(float(T[r, j]) * m.z[j] for j in range(n) if T[r, j] != 0.0) for r in range(T.shape[0])]
-    blk = add_network_block(m, "net", problem.network, bounds, inputs=inputs)
-    m.epigraph = pyo.Constraint(expr=m.t >= sum(float(P[i, j]) * m.z[i] * m.z[j] for i in range(n) for j in range(n)))
-    m.violation = pyo.Constraint(expr=sgn * blk.output >= problem.bound)
-    m.obj = pyo.Objective(expr=m.t, sense=pyo.minimize)
-    opt = _solver()
-    t0 = time.perf_counter()
-    res = opt.solve(m, load_solutions=False, raise_exception_on_nonoptimal_result=False,
-                    time_limit=time_limit, rel_gap=0.0, abs_gap=0.0,
-                    solver_options={"numerics/feastol": SCIP_FEASTOL})
-    out: dict[str, Any] = {"sign": int(sgn), "seconds": time.perf_counter() - t0,
-                           "termination": str(res.termination_condition), "nodes": _int_or_none(res.extra_info, "NNodes")}
-    tc = res.termination_condition
-    if tc == TC.provenInfeasible:
+    model, z = epigraph_model(problem.network, bounds, problem.T, problem.P / scale, half,
+                              sign=sgn, beta=problem.bound)
+    res = solve_scip(model, point_vars=z, time_limit=time_limit, feastol=SCIP_FEASTOL)
+    out: dict[str, Any] = {"sign": int(sgn), "seconds": res.time, "termination": res.message, "nodes": res.nodes}
+    if res.status == "infeasible":
         out.update(status="infeasible", primal=math.inf, dual=math.inf, z=None)
         return out
-    if tc != TC.convergenceCriteriaSatisfied or res.incumbent_objective is None or res.objective_bound is None:
-        raise SolverError(f"level (scip): the solve for sign {int(sgn):+d} ended with {tc} "
-                          f"(incumbent {res.incumbent_objective}, bound {res.objective_bound}); the level is not proven")
-    vals = res.solution_loader.get_vars([m.z[i] for i in range(n)])
-    z = np.array([float(vals[m.z[i]]) for i in range(n)])
-    out.update(status="optimal", primal=float(scale * res.incumbent_objective), dual=float(scale * res.objective_bound), z=z)
+    if res.status != "optimal" or res.value is None or res.bound is None or res.point is None:
+        raise SolverError(f"level (scip): the solve for sign {int(sgn):+d} ended with {res.message} "
+                          f"(incumbent {res.value}, bound {res.bound}); the level is not proven")
+    out.update(status="optimal", primal=float(scale * res.value), dual=float(scale * res.bound),
+               z=np.array(res.point))
     return out
 
 
 def level_scip(problem: LevelProblem, *, time_limit: float | None = None) -> LevelResult:
-    """The level by SCIP on the big-M MIQP (module docstring): a cross-check of :mod:`verify.level.core`.
+    """The level by SCIP on the big-M MIQP (module docstring): a cross-check of :func:`verify.level.qp.level_qp`.
 
     Parameters
     ----------
@@ -151,15 +104,13 @@ def level_scip(problem: LevelProblem, *, time_limit: float | None = None) -> Lev
     SolverError
         A solve ended other than optimal or proven infeasible.
     """
-    from verify.bounds.core import interval_bounds
-
-    _solver()  # fail early, with the install hint, when SCIP is missing
+    require_scip()  # fail early, with the install hint, when SCIP is missing
     if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
                                    or not time_limit > 0):
         raise InputError(f"time_limit: expected a positive number or None, found {time_limit!r}")
     t0 = time.perf_counter()
-    _check_origin(problem)
-    face_val, face_z, face_active = _best_face(problem)
+    check_origin(problem)
+    face_val, face_z, face_active = best_face(problem)
     half = None
     if math.isfinite(face_val):
         half = np.sqrt(face_val * np.diag(np.linalg.inv(problem.P))) * (1 + 1e-9) + 1e-12
@@ -188,4 +139,4 @@ def level_scip(problem: LevelProblem, *, time_limit: float | None = None) -> Lev
         "margin": SCIP_BOUND_MARGIN,
     }
     logger.debug("level (scip): %.12g (primal %.12g)", best_val, primal_level)
-    return _finish(problem, best_val, best_z, best_active, "scip", t0, stats)
+    return finish(problem, best_val, best_z, best_active, "scip", t0, stats)

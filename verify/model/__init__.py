@@ -1,5 +1,10 @@
 """Flat-system models: the expression grammar, its evaluators, model files and :class:`FlatModel`.
 
+From a model folder (``models/<name>/model.toml``: the plant x' = f(x) + g(x) u, the flat maps
+phi_x, phi_x_inv, phi_u, the input bound and the workspace), this stage builds a validated
+:class:`FlatModel` (flatness checked at load, phi_u proven defined on the workspace) whose maps
+evaluate in floats, intervals (``arb``) and torch.
+
 Modules: :mod:`~verify.model.expr` (grammar, tree, printing, differentiation),
 :mod:`~verify.model.interval` (pure interval functions on ``arb``), :mod:`~verify.model.evaluate`
 (numpy / interval / torch evaluators), :mod:`~verify.model.spec` (model-file schema),

@@ -12,16 +12,13 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from fractions import Fraction
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from verify.errors import DimensionError, DomainError, InputError
 from verify.model.evaluate import ExprDomainError, eval_interval
 from verify.model.expr import Expr
 from verify.model.interval import Interval, Scalar
-from verify.model.spec import exact_number
-
-if TYPE_CHECKING:  # pragma: no cover
-    from verify.model.model import FlatModel
+from verify.numeric.exact import exact_number
 
 logger = logging.getLogger(__name__)
 
@@ -109,8 +106,23 @@ def check_expr_defined_on(
     return count
 
 
+class HasPhiU(Protocol):
+    """What :func:`check_defined_on` reads of a model (a :class:`~verify.model.FlatModel`): this
+    module stays below :mod:`verify.model.model`, which calls it at load."""
+
+    @property
+    def phi_u_expr(self) -> Expr:
+        """phi_u as an expression over the network inputs."""
+        ...
+
+    @property
+    def network_inputs(self) -> tuple[str, ...]:
+        """The network input names, in order."""
+        ...
+
+
 def check_defined_on(
-    model: FlatModel,
+    model: HasPhiU,
     lower: Sequence[Scalar],
     upper: Sequence[Scalar],
     *,

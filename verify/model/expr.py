@@ -108,6 +108,8 @@ class Neg:
 
 @dataclass(frozen=True)
 class Add:
+    """The sum ``left + right``."""
+
     left: Expr
     right: Expr
 
@@ -117,6 +119,8 @@ class Add:
 
 @dataclass(frozen=True)
 class Sub:
+    """The difference ``left - right``."""
+
     left: Expr
     right: Expr
 
@@ -126,6 +130,8 @@ class Sub:
 
 @dataclass(frozen=True)
 class Mul:
+    """The product ``left * right``."""
+
     left: Expr
     right: Expr
 
@@ -135,6 +141,8 @@ class Mul:
 
 @dataclass(frozen=True)
 class Div:
+    """The quotient ``left / right``."""
+
     left: Expr
     right: Expr
 
@@ -360,6 +368,18 @@ def short(e: Expr, limit: int = 100) -> str:
 # Structure
 # --------------------------------------------------------------------------------------------
 def children(e: Expr) -> tuple[Expr, ...]:
+    """The direct subexpressions of ``e``.
+
+    Parameters
+    ----------
+    e
+        An expression.
+
+    Returns
+    -------
+    tuple of Expr
+        Operands in order (empty for a number or a variable).
+    """
     if isinstance(e, Binary):
         return (e.left, e.right)
     if isinstance(e, (Neg, Call)):
@@ -514,14 +534,47 @@ def _const(e: Expr) -> Fraction | None:
 
 
 def is_zero(e: Expr) -> bool:
+    """True when ``e`` is the constant 0.
+
+    Parameters
+    ----------
+    e
+        An expression.
+
+    Returns
+    -------
+    bool
+    """
     return _const(e) == 0
 
 
 def is_one(e: Expr) -> bool:
+    """True when ``e`` is the constant 1.
+
+    Parameters
+    ----------
+    e
+        An expression.
+
+    Returns
+    -------
+    bool
+    """
     return _const(e) == 1
 
 
 def neg(a: Expr) -> Expr:
+    """``-a``, simplified (``--a`` is ``a``, ``-0`` is ``0``).
+
+    Parameters
+    ----------
+    a
+        The operand.
+
+    Returns
+    -------
+    Expr
+    """
     if is_zero(a):
         return ZERO
     if isinstance(a, Neg):
@@ -530,6 +583,17 @@ def neg(a: Expr) -> Expr:
 
 
 def add(a: Expr, b: Expr) -> Expr:
+    """``a + b``, simplified: constants folded exactly, neutral and absorbing elements removed.
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Expr
+    """
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca + cb)
@@ -543,6 +607,17 @@ def add(a: Expr, b: Expr) -> Expr:
 
 
 def sub(a: Expr, b: Expr) -> Expr:
+    """``a - b``, simplified: constants folded exactly, neutral and absorbing elements removed.
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Expr
+    """
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca - cb)
@@ -556,6 +631,17 @@ def sub(a: Expr, b: Expr) -> Expr:
 
 
 def mul(a: Expr, b: Expr) -> Expr:
+    """``a * b``, simplified: constants folded exactly, neutral and absorbing elements removed.
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Expr
+    """
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca * cb)
@@ -577,6 +663,17 @@ def mul(a: Expr, b: Expr) -> Expr:
 
 
 def div(a: Expr, b: Expr) -> Expr:
+    """``a / b``, simplified: constants folded exactly, neutral and absorbing elements removed.
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Expr
+    """
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None and cb != 0:
         return num(ca / cb)  # Div(Num(p), Num(q)) again when not a terminating decimal
@@ -592,6 +689,19 @@ def div(a: Expr, b: Expr) -> Expr:
 
 
 def power(a: Expr, k: int) -> Expr:
+    """``a ** k``, simplified (``a**0`` is 1, ``a**1`` is ``a``, constants folded exactly).
+
+    Parameters
+    ----------
+    a
+        The base.
+    k
+        The integer exponent.
+
+    Returns
+    -------
+    Expr
+    """
     if k == 0:
         return ONE
     if k == 1:
@@ -603,6 +713,19 @@ def power(a: Expr, k: int) -> Expr:
 
 
 def call(func: str, a: Expr) -> Expr:
+    """The function call ``func(a)``.
+
+    Parameters
+    ----------
+    func
+        A function name of the grammar (``sin``, ``cos``, ``exp``, ...).
+    a
+        The argument.
+
+    Returns
+    -------
+    Expr
+    """
     return Call(func, a)
 
 

@@ -91,6 +91,18 @@ class Interval:
 
     @classmethod
     def from_ball(cls, b: arb) -> Interval:
+        """The interval enclosing an ``arb`` ball.
+
+        Parameters
+        ----------
+        b
+            A ball.
+
+        Returns
+        -------
+        Interval
+            ``[lower(b), upper(b)]``.
+        """
         return cls(b.lower(), b.upper())
 
     def ball(self) -> arb:
@@ -98,9 +110,21 @@ class Interval:
         return self.lo.union(self.hi)
 
     def is_finite(self) -> bool:
+        """True when both end points are finite.
+
+        Returns
+        -------
+        bool
+        """
         return bool(self.lo.is_finite() and self.hi.is_finite())
 
     def contains_zero(self) -> bool:
+        """True when 0 lies in the interval.
+
+        Returns
+        -------
+        bool
+        """
         return not (self.lo > 0 or self.hi < 0)
 
     def contains(self, x: Scalar) -> bool:
@@ -163,18 +187,65 @@ def _hull(*balls: arb) -> Interval:
 
 
 def add(a: Interval, b: Interval) -> Interval:
+    """The interval ``a + b``, rounded outward (lower end down, upper end up).
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Interval
+        An enclosure of every ``x + y`` with ``x`` in ``a`` and ``y`` in ``b``.
+    """
     return Interval((a.lo + b.lo).lower(), (a.hi + b.hi).upper())
 
 
 def sub(a: Interval, b: Interval) -> Interval:
+    """The interval ``a - b``, rounded outward (lower end down, upper end up).
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Interval
+        An enclosure of every ``x - y`` with ``x`` in ``a`` and ``y`` in ``b``.
+    """
     return Interval((a.lo - b.hi).lower(), (a.hi - b.lo).upper())
 
 
 def neg(a: Interval) -> Interval:
+    """The interval ``-a`` (exact).
+
+    Parameters
+    ----------
+    a
+        The operand.
+
+    Returns
+    -------
+    Interval
+    """
     return Interval(-a.hi, -a.lo)  # exact
 
 
 def mul(a: Interval, b: Interval) -> Interval:
+    """The interval ``a * b``, rounded outward (the hull of the four end-point products).
+
+    Parameters
+    ----------
+    a, b
+        The operands.
+
+    Returns
+    -------
+    Interval
+        An enclosure of every ``x * y`` with ``x`` in ``a`` and ``y`` in ``b``.
+    """
     return _hull(a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi)
 
 

@@ -34,6 +34,7 @@ from verify.model.evaluate import ExprDomainError, eval_interval, eval_numpy, ev
 from verify.model.expr import Expr, diff, div, num, parse, to_string
 from verify.model.interval import Interval, Scalar
 from verify.model.spec import FLAT_INPUT, ModelSpec, build_spec, read_toml
+from verify.numeric.arrays import readonly
 
 if TYPE_CHECKING:  # pragma: no cover
     import torch
@@ -51,18 +52,12 @@ FLATNESS_RTOL = 1e-7
 FLATNESS_SAMPLES = 64
 
 
-def _readonly(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
-
-
 def brunovsky(n: int) -> tuple[np.ndarray, np.ndarray]:
     """The chain of integrators z_i' = z_{i+1}, z_n' = v: ``A`` (n x n) and ``B`` (n x 1)."""
     A = np.eye(n, k=1)
     B = np.zeros((n, 1))
     B[-1, 0] = 1.0
-    return _readonly(A), _readonly(B)
+    return readonly(A), readonly(B)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +94,7 @@ class FlatModel:
         set_(self, "target_expr", target)
         set_(self, "target_gradient_exprs", tuple(diff(target, name) for name in s.network_inputs))
         set_(self, "phi_x_inv_jacobian_exprs", tuple(tuple(diff(e, x) for x in s.states) for e in s.phi_x_inv))
-        set_(self, "_workspace", (_readonly([float(x) for x in s.workspace_lower]), _readonly([float(x) for x in s.workspace_upper])))
+        set_(self, "_workspace", (readonly([float(x) for x in s.workspace_lower]), readonly([float(x) for x in s.workspace_upper])))
 
     # -- names and numbers -----------------------------------------------------------------------
     @property
@@ -561,7 +556,7 @@ def load_model(name_or_path: str | Path, *, config: str | None = None, check: bo
     extra: Mapping[str, Any] = {}
     gpath = folder / "gains.toml"
     if gpath.is_file():
-        # gains.toml belongs to the gains module (verify.gains.core), which validates its other keys
+        # gains.toml belongs to the gains module (verify.gains), which validates its other keys
         # (e.g. a default preset name); only its [gains.NAME] tables are exposed here.
         graw = read_toml(gpath, _label(gpath))
         g = graw.get("gains", {})

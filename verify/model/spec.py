@@ -43,7 +43,7 @@ Top-level keys:
 ``[gains.NAME]``              gain presets, kept verbatim (exposed as ``FlatModel.gain_presets``;
                               numbers arrive as ``int``/``Decimal``). A ``gains.toml`` beside
                               ``model.toml`` may hold more ``[gains.NAME]`` tables (its other keys
-                              belong to :mod:`verify.gains.core` and are not read here)
+                              belong to :mod:`verify.gains` and are not read here)
 ============================  ======================================================================
 
 The Brunovsky pair (A, B) of z' = Az + Bv is implied by n and not stored.
@@ -52,17 +52,17 @@ The Brunovsky pair (A, B) of z' = Az + Bv is implied by n and not stored.
 from __future__ import annotations
 
 import logging
-import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from decimal import Decimal, InvalidOperation
+from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 from verify.errors import DimensionError, IllPosedError, InputError
-from verify.numeric.limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
+from verify.numeric.exact import exact_number
+from verify.numeric.limits import MAX_MAGNITUDE
 from verify.model.expr import (
     FUNCTIONS,
     Expr,
@@ -90,8 +90,6 @@ _TOP_KEYS = (
 _DYNAMICS_KEYS = ("f", "g")
 _MAPS_KEYS = ("phi_x", "phi_x_inv", "phi_u")
 _CONFIG_KEYS = ("description", "network", "workspace")
-_EXACT = re.compile(r"^[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")
-_RATIO = re.compile(r"^[+-]?[0-9]+/[0-9]+$")
 
 
 # --------------------------------------------------------------------------------------------
@@ -118,55 +116,6 @@ def read_toml(path: Path, source: str) -> dict[str, Any]:
         raise InputError(f"{source}: invalid TOML: arrays or tables nested too deeply") from None
     except ValueError as exc:  # e.g. an integer literal with more than 4300 digits
         raise InputError(f"{source}: invalid TOML: {str(exc).splitlines()[0]}") from None
-
-
-def exact_number(value: Any, where: str) -> Fraction:
-    """An exact number from a decimal/ratio string, an int or a Decimal; never a binary float.
-
-    Within the limits of :mod:`verify.numeric.limits`: at most ``MAX_DIGITS`` digits, and ``|x| <= 1e300``
-    (beyond, the double evaluators overflow)."""
-    x = _exact_number(value, where)
-    if abs(x) > MAX_MAGNITUDE:
-        raise InputError(f"{where}: {_clip(str(value))} is out of range (|x| <= 1e300)")
-    return x
-
-
-def _clip(text: str, limit: int = 40) -> str:
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _exact_number(value: Any, where: str) -> Fraction:
-    if isinstance(value, bool):
-        raise InputError(f"{where}: expected a decimal string, found bool {value!r}")
-    if isinstance(value, int):
-        if len(str(abs(value))) > MAX_DIGITS:
-            raise InputError(f"{where}: integer with more than {MAX_DIGITS} digits")
-        return Fraction(value)
-    if isinstance(value, Decimal):
-        if not value.is_finite():
-            raise InputError(f"{where}: expected a finite decimal, found {value}")
-        t = value.as_tuple()
-        check_decimal_exponent(int(t.exponent), len(t.digits), where, str(value))
-        return Fraction(value)
-    if isinstance(value, float):
-        raise InputError(
-            f"{where}: expected a decimal string, found the binary float {value!r} (write it as a string, e.g. \"{value!r}\")"
-        )
-    if isinstance(value, str):
-        s = value.strip()
-        check_number_text(s, where)
-        if _EXACT.match(s):
-            try:
-                return Fraction(Decimal(s))
-            except InvalidOperation:  # pragma: no cover - the regex admits only valid decimals
-                pass
-        if _RATIO.match(s):
-            p, q = s.split("/")
-            if int(q) == 0:
-                raise InputError(f"{where}: zero denominator in {value!r}")
-            return Fraction(int(p), int(q))
-        raise InputError(f"{where}: expected a decimal string (e.g. \"0.3\", \"2.5e5\") or \"p/q\", found {value!r}")
-    raise InputError(f"{where}: expected a decimal string, found {type(value).__name__} {value!r}")
 
 
 def _table(raw: Mapping[str, Any], key: str, source: str, *, required: bool = True) -> Mapping[str, Any]:

@@ -16,14 +16,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from verify.errors import DimensionError, InputError
+from verify.numeric.arrays import readonly
 
 _INPUT_NAME = re.compile(r"^(z[1-9][0-9]*|v)$")
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -49,8 +44,8 @@ class ReluNetwork:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inputs", tuple(self.inputs))
-        object.__setattr__(self, "weights", tuple(_readonly(w) for w in self.weights))
-        object.__setattr__(self, "biases", tuple(_readonly(b) for b in self.biases))
+        object.__setattr__(self, "weights", tuple(readonly(w) for w in self.weights))
+        object.__setattr__(self, "biases", tuple(readonly(b) for b in self.biases))
         object.__setattr__(self, "metadata", dict(self.metadata))
         validate_network(self)
 
@@ -130,6 +125,13 @@ class ReluNetwork:
 
     # -- serialisation ---------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The network in the JSON network format (contracts section 1) as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         d: dict[str, Any] = {
             "inputs": list(self.inputs),
             "layers": [
@@ -143,6 +145,24 @@ class ReluNetwork:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, source: str = "network") -> "ReluNetwork":
+        """Read the JSON network format (contracts section 1).
+
+        Parameters
+        ----------
+        d
+            The parsed JSON object.
+        source
+            The file, the start of every error message.
+
+        Returns
+        -------
+        ReluNetwork
+
+        Raises
+        ------
+        InputError
+            A missing or malformed field (one line naming it).
+        """
         if not isinstance(d, Mapping):
             raise InputError(f"{source}: expected a JSON object, found {type(d).__name__}")
         for key in ("inputs", "layers"):
@@ -167,6 +187,35 @@ class ReluNetwork:
     def with_layers(self, weights: Sequence[np.ndarray], biases: Sequence[np.ndarray]) -> "ReluNetwork":
         """A copy with other parameters (same inputs and metadata)."""
         return ReluNetwork(self.inputs, tuple(weights), tuple(biases), self.metadata)
+
+
+def input_names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[str, ...]:
+    """The input names of a network read from a format that does not name its inputs (ONNX, torch).
+
+    Parameters
+    ----------
+    n_in
+        Number of inputs of the network (columns of its first weight matrix).
+    inputs
+        The names given by the caller (e.g. the model's network inputs), or None.
+    where
+        The file, the start of every error message.
+
+    Returns
+    -------
+    tuple of str
+        The names.
+
+    Raises
+    ------
+    InputError
+        If no names are given, or not ``n_in`` of them.
+    """
+    if inputs is None:
+        raise InputError(f"{where}: this format does not name its inputs; pass the input names (e.g. the model's)")
+    if len(inputs) != n_in:
+        raise InputError(f"{where}: the network takes {n_in} inputs, but {len(inputs)} names were given ({list(inputs)})")
+    return tuple(inputs)
 
 
 def build_network(inputs: Sequence[str], weights: Sequence[np.ndarray], biases: Sequence[np.ndarray],

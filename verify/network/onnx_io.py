@@ -14,8 +14,7 @@ import numpy as np
 
 from verify.errors import InputError, VerifyError
 from verify.files.jsonio import check_input_file
-from verify.network.core import ReluNetwork, build_network
-from verify.network.torch_io import _names
+from verify.network.core import ReluNetwork, build_network, input_names
 
 
 def _onnx() -> Any:
@@ -104,7 +103,7 @@ def network_from_onnx_model(model: Any, *, inputs: Sequence[str] | None, source:
         meta = {p.key: p.value for p in model.metadata_props}
         if "inputs" in meta:
             inputs = [s.strip() for s in meta["inputs"].split(",")]
-    names = _names(weights[0].shape[1], inputs, source)
+    names = input_names(weights[0].shape[1], inputs, source)
     return build_network(names, weights, biases, source=source)
 
 

@@ -12,15 +12,7 @@ import numpy as np
 
 from verify.errors import InputError, VerifyError
 from verify.files.jsonio import check_input_file
-from verify.network.core import ReluNetwork, build_network
-
-
-def _names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[str, ...]:
-    if inputs is None:
-        raise InputError(f"{where}: this format does not name its inputs; pass the input names (e.g. the model's)")
-    if len(inputs) != n_in:
-        raise InputError(f"{where}: the network takes {n_in} inputs, but {len(inputs)} names were given ({list(inputs)})")
-    return tuple(inputs)
+from verify.network.core import ReluNetwork, build_network, input_names
 
 
 def network_from_torch(obj: Any, *, inputs: Sequence[str] | None, source: str = "torch network") -> ReluNetwork:
@@ -73,7 +65,7 @@ def network_from_torch(obj: Any, *, inputs: Sequence[str] | None, source: str = 
             biases.append(b.detach().double().numpy() if b is not None else np.zeros(W.shape[0]))
     else:
         raise InputError(f"{source}: expected an nn.Sequential or a state_dict, found {type(obj).__name__}")
-    names = _names(weights[0].shape[1], inputs, source)
+    names = input_names(weights[0].shape[1], inputs, source)
     return build_network(names, weights, biases, source=source)
 
 

@@ -55,11 +55,34 @@ class TrainSettings:
             raise InputError("train: step counts must be non-negative")
 
     def to_dict(self) -> dict[str, Any]:
+        """The settings as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
 
 @dataclass(frozen=True)
 class TrainResult:
+    """A trained network with its sampled errors (lower estimates of the sup, not bounds).
+
+    Attributes
+    ----------
+    network
+        The trained network.
+    sampled_max_error, sampled_rms_error
+        Max and RMS of |phi_u/u_scale - N| on an ``eval_grid``-per-dimension grid.
+    eval_grid
+        Grid points per dimension of that evaluation.
+    seconds
+        Training time.
+    history
+        The loss after each logged step.
+    """
+
     network: ReluNetwork
     sampled_max_error: float
     sampled_rms_error: float

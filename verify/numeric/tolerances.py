@@ -91,3 +91,76 @@ REGION_FACET_RANK_TOL = 1e-9
 #: sampled value; margin = this * (1 + |s|) covers the rounding of the sampled forward pass.
 #: Larger is safer (the cut is then weaker).
 INCUMBENT_CUT_MARGIN = 1e-6
+
+# --- gains (floating-point design steps) ---------------------------------------------------------
+#: Largest Frobenius norm of the CARE residual ``A'X + XA - XBR^-1B'X + Q`` (relative to
+#: 1 + ||X||_F) accepted from scipy's solver in an LQR or MPC design. Smaller is stricter (more
+#: designs refused as inaccurate); soundness never rests on it: the published gain is validated
+#: exactly.
+CARE_RESIDUAL_TOL = 1e-8
+
+# --- direct (box branch and bound on phi_u) ------------------------------------------------------
+#: Bisection depth cap per coordinate of the direct box tree. With DIRECT_ROOT_MANTISSA_BITS-bit
+#: root half-widths every midpoint is an exact double while bits + depth <= 53 (a replay needs
+#: exact midpoints). Smaller is safer for that bound; larger allows finer boxes (a box at the cap
+#: is left open: inconclusive, never unsound).
+DIRECT_MAX_DEPTH = 44
+#: Mantissa bits of the direct root box's half-widths (rounded up, so the root still contains the
+#: ellipsoid: checked exactly). More bits fit the ellipsoid tighter and leave fewer for depth.
+DIRECT_ROOT_MANTISSA_BITS = 8
+#: Working precision (bits) of the arb re-evaluation of a direct counterexample. Higher is safer
+#: against a candidate too close to the constraint to separate (it is then not reported).
+DIRECT_HIGH_PRECISION = 200
+#: Relative outward pushes tried in turn on a ray-cast boundary point until it is a proven
+#: counterexample. Smaller pushes keep the refuted level tighter; every pushed point is
+#: re-evaluated rigorously, so none is unsafe.
+DIRECT_RAY_PUSH = (1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5)
+
+# --- epsilon (the approximation error bound) ----------------------------------------------------
+#: Relative margin between the largest rigorous leaf bound and the published epsilon. It covers
+#: what the kernel computes differently (decimal weights read from JSON instead of the binary
+#: doubles, rounding of a different evaluation order). Larger is safer (and looser).
+EPSILON_MARGIN = 1e-6
+#: Significant decimal digits of the published epsilon (always rounded up, which is safe). More
+#: keeps it tighter, with a longer string.
+EPSILON_DIGITS = 6
+#: Relative back-off of the published witness value (the lower end of the bracket) below its
+#: rigorous lower bound (covers the kernel's decimal weights). Larger is safer.
+EPSILON_WITNESS_BACKOFF = 1e-12
+#: A neuron whose floating-point pre-activation bounds lie within this (relative to the size of
+#: the terms) of zero is treated as unstable in the Clarke enclosure, so that ours is never
+#: tighter than the kernel's exact classification. Larger is safer (and looser).
+EPSILON_CLARKE_STABLE_TOL = 1e-9
+#: Relative margin of the floating-point steering: a box is kept as a leaf only if its float
+#: bound times (1 + this) is below the threshold, so that the rigorous re-evaluation (which
+#: differs by about 1e-7 relative) seldom needs a repair split. Soundness never rests on it (every
+#: leaf is re-evaluated rigorously); larger costs a few more leaves, smaller a few more repairs.
+EPSILON_STEER_MARGIN = 1e-6
+#: arb precision (bits) of the rigorous leaf evaluation: the kernel's (verify.check.kernel). Any
+#: precision is sound (arb rounds outward); fewer bits than the kernel's would make our bounds
+#: looser than what the kernel recomputes, more would let them be tighter (then rejected).
+EPSILON_KERNEL_PREC = 64
+#: Deepest bisection level per input of the certified box tree. Boxes this thin that still fail
+#: are left as they are (the bound is still certified, just looser). Larger refines further.
+EPSILON_MAX_LEVEL = 50
+#: Absolute and relative margins on a MILP-based box bound before a claimed epsilon counts as
+#: verified by the counterexample search: the MILP's dual bound and the tilted network's constants
+#: are floating-point values. Larger is safer (fewer claims verified).
+EPSILON_MILP_MARGIN_ABS = 1e-9
+EPSILON_MILP_MARGIN_REL = 1e-7
+#: A sampled or MILP point whose float error exceeds claim * (1 - this) is re-evaluated rigorously
+#: as a possible counterexample. Soundness never rests on it (a refutation is always the rigorous
+#: re-evaluation); larger re-evaluates more points.
+EPSILON_CANDIDATE_SLACK = 1e-9
+
+# --- level (per-region QPs and MIQP branch and bound, verify.level) ---------------------------
+#: Relative tolerance below which a lower bound counts as reaching the incumbent (pruning).
+#: Smaller is more exact (safer); the qp and miqp methods agree to about 1e-10 relative with it.
+LEVEL_PRUNE_RTOL = 1e-12
+#: A relaxed binary within this of 0 or 1 counts as integral (then the leaf is re-solved with the
+#: binaries fixed, so the value reported is that of a point of the exact encoding). Smaller is safer.
+LEVEL_INTEGRAL_TOL = 1e-9
+#: A witness re-evaluated with the forward pass may miss the bound by this much (absolute, in
+#: network output units) before the result is flagged as numerically doubtful. Smaller is safer
+#: (more flags); the flag is diagnostic, the certificate's proof does not rest on it.
+LEVEL_WITNESS_TOL = 1e-7

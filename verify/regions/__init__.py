@@ -18,7 +18,7 @@ splitting**, never by trying the :math:`2^n` sign vectors:
    hyperplanes at the cell's vertices are one matrix product; a hyperplane with no vertex beyond
    ``VERTEX_TOL`` on one side does not cross the cell and its sign is fixed for every descendant
    (never evaluated again); the first crossing one splits the cell.
-3. A split (``_cells.split``) is the double-description update: crossing edges are the pairs
+3. A split (``cells.split``) is the double-description update: crossing edges are the pairs
    (negative vertex, positive vertex) whose common tight set is contained in no third vertex's
    (combinatorial adjacency, exact under degeneracy); each gives one new vertex. No LP.
    Rows tight at fewer than ``d`` vertices are dropped on the way.

@@ -14,8 +14,8 @@ import numpy as np
 from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError
 from verify.network.core import ReluNetwork
-from verify.regions import _cells
-from verify.regions._cells import Cell
+from verify.regions import cells
+from verify.regions.cells import Cell
 from verify.solvers.lp import chebyshev_ball
 from verify.regions.polytope import Polytope, Region
 
@@ -97,7 +97,7 @@ def split_arrangement(
         j = int(jj[0])
         k = int(rem[j])
         rest = rem[jj[1:]]
-        neg, pos = _cells.split(c, H[k], float(beta[k]), S[:, j], float(eps[j]), int(codes[k]))
+        neg, pos = cells.split(c, H[k], float(beta[k]), S[:, j], float(eps[j]), int(codes[k]))
         sn = sg.copy()
         sn[k] = False
         sp = sg.copy()
@@ -111,7 +111,7 @@ def full_dim_point(cell: Cell, *, min_radius: float) -> np.ndarray | None:
     """A point at distance at least ``min_radius`` from every row of ``cell``, or ``None`` when the
     Chebyshev radius is below ``min_radius``. The vertex centroid is tried first (no LP)."""
     x = cell.V.mean(axis=0)
-    if _cells.inner_radius(cell, x) >= min_radius:
+    if cells.inner_radius(cell, x) >= min_radius:
         return x
     ball = chebyshev_ball(cell.A, cell.b)  # raises SolverError unless optimal or infeasible
     if ball.center is not None and ball.radius >= min_radius:
@@ -169,13 +169,14 @@ def enumerate_cells(
 
 def cell_polytope(cell: Cell, *, rank_tol: float = tolerances.REGION_FACET_RANK_TOL) -> Polytope:
     """The cell's facets (redundant and duplicate rows removed) as a :class:`Polytope`."""
-    mask = _cells.facet_mask(cell, rank_tol=rank_tol)
+    mask = cells.facet_mask(cell, rank_tol=rank_tol)
     return Polytope(
-        cell.A[mask], cell.b[mask], tuple(_cells.label_of(int(s)) for s in cell.src[mask]), cell.V
+        cell.A[mask], cell.b[mask], tuple(cells.label_of(int(s)) for s in cell.src[mask]), cell.V
     )
 
 
 def leaf_region(leaf: Leaf) -> Region:
+    """The :class:`Region` of an enumeration leaf (its cell reduced to facets)."""
     return Region(leaf.pattern, cell_polytope(leaf.cell), leaf.c, leaf.c0, leaf.interior)
 
 
@@ -221,19 +222,26 @@ def enumerate_regions(
         Non-finite bounds or ``lower > upper``.
     """
     lo, hi = check_box(net.n_inputs, lower, upper)
-    _check_options(min_radius=min_radius, vertex_tol=vertex_tol, zero_tol=zero_tol)
+    check_options(min_radius=min_radius, vertex_tol=vertex_tol, zero_tol=zero_tol)
     if np.any(hi - lo <= 0):
         logger.info("the box has an empty interior: no full-dimensional regions")
         return []
     scale = max(1.0, float(np.max(np.abs(np.concatenate([lo, hi])))))
     leaves = enumerate_cells(
-        net.weights, net.biases, _cells.box_cell(lo, hi),
+        net.weights, net.biases, cells.box_cell(lo, hi),
         scale=scale, min_radius=min_radius, vertex_tol=vertex_tol, zero_tol=zero_tol, progress=progress,
     )
     return [leaf_region(leaf) for leaf in leaves]
 
 
-def _check_options(**opts: float) -> None:
+def check_options(**opts: float) -> None:
+    """Raise :class:`InputError` unless every keyword value is a finite number ``>= 0``.
+
+    Parameters
+    ----------
+    **opts
+        Option names and values (tolerances, radii).
+    """
     for name, val in opts.items():
         if not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0):
             raise InputError(f"{name}: expected a finite non-negative number, found {val!r}")

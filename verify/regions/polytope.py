@@ -25,21 +25,23 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError
+from verify.numeric import tolerances
+from verify.numeric.arrays import readonly
 from verify.solvers.lp import chebyshev_ball
 
 
-def _ro(a: Any, *, ndim: int, name: str) -> np.ndarray:
-    arr = np.array(a, dtype=float, copy=True)
+def _checked(a: ArrayLike, *, ndim: int, name: str) -> np.ndarray:
+    """A read-only float copy of ``a`` with ``ndim`` dimensions and finite entries."""
+    arr = readonly(a)
     if ndim == 2 and arr.size == 0:
-        arr = arr.reshape(0, arr.shape[1] if arr.ndim == 2 else 0)
+        arr = readonly(arr.reshape(0, arr.shape[1] if arr.ndim == 2 else 0))
     if arr.ndim != ndim:
         raise DimensionError(f"{name}: expected {ndim} dimensions, found {arr.ndim}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name}: found a non-finite value")
-    arr.setflags(write=False)
     return arr
 
 
@@ -68,8 +70,8 @@ class Polytope:
     vertices: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        A = _ro(self.A, ndim=2, name="polytope.A")
-        b = _ro(self.b, ndim=1, name="polytope.b")
+        A = _checked(self.A, ndim=2, name="polytope.A")
+        b = _checked(self.b, ndim=1, name="polytope.b")
         if A.shape[0] != b.shape[0]:
             raise DimensionError(f"polytope.b: expected {A.shape[0]} entries (rows of A), found {b.shape[0]}")
         labels = tuple(str(s) for s in self.labels)
@@ -79,7 +81,7 @@ class Polytope:
         object.__setattr__(self, "b", b)
         object.__setattr__(self, "labels", labels)
         if self.vertices is not None:
-            V = _ro(self.vertices, ndim=2, name="polytope.vertices")
+            V = _checked(self.vertices, ndim=2, name="polytope.vertices")
             if V.size and V.shape[1] != A.shape[1]:
                 raise DimensionError(f"polytope.vertices: expected {A.shape[1]} columns, found {V.shape[1]}")
             object.__setattr__(self, "vertices", V)
@@ -91,6 +93,7 @@ class Polytope:
 
     @property
     def n_rows(self) -> int:
+        """The number of rows of ``A x <= b``."""
         return int(self.A.shape[0])
 
     def contains(self, x: np.ndarray | Sequence[float], tol: float = tolerances.VERTEX_TOL) -> Any:
@@ -125,6 +128,7 @@ class Polytope:
         return c if c is not None and r > 0 else None
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         d: dict[str, Any] = {"A": _as_float_list(self.A), "b": _as_float_list(self.b), "labels": list(self.labels)}
         if self.vertices is not None:
             d["vertices"] = _as_float_list(self.vertices)
@@ -132,6 +136,7 @@ class Polytope:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Polytope:
+        """The inverse of :meth:`to_dict`."""
         if not isinstance(d, Mapping) or "A" not in d or "b" not in d:
             raise InputError("polytope: expected an object with 'A' and 'b'")
         A = np.asarray(d["A"], dtype=float)
@@ -166,7 +171,7 @@ class Region:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pattern", tuple(bool(p) for p in self.pattern))
-        c = _ro(self.c, ndim=1, name="region.c")
+        c = _checked(self.c, ndim=1, name="region.c")
         if c.shape[0] != self.polytope.dim:
             raise DimensionError(f"region.c: expected {self.polytope.dim} entries, found {c.shape[0]}")
         object.__setattr__(self, "c", c)
@@ -174,7 +179,7 @@ class Region:
         if not math.isfinite(c0):
             raise InputError("region.c0: found a non-finite value")
         object.__setattr__(self, "c0", c0)
-        object.__setattr__(self, "interior_point", _ro(self.interior_point, ndim=1, name="region.interior_point"))
+        object.__setattr__(self, "interior_point", _checked(self.interior_point, ndim=1, name="region.interior_point"))
 
     @property
     def sources(self) -> tuple[str, ...]:
@@ -193,6 +198,7 @@ class Region:
         return np.asarray(x, dtype=float) @ self.c + self.c0
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         return {
             "pattern": [int(p) for p in self.pattern],
             "polytope": self.polytope.to_dict(),
@@ -203,6 +209,7 @@ class Region:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Region:
+        """The inverse of :meth:`to_dict`."""
         for key in ("pattern", "polytope", "c", "c0", "interior_point"):
             if not isinstance(d, Mapping) or key not in d:
                 raise InputError(f"region: missing key '{key}'")
@@ -248,8 +255,8 @@ class BoundaryFacet:
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "normal", _ro(self.normal, ndim=1, name="facet.normal"))
-        object.__setattr__(self, "point", _ro(self.point, ndim=1, name="facet.point"))
+        object.__setattr__(self, "normal", _checked(self.normal, ndim=1, name="facet.normal"))
+        object.__setattr__(self, "point", _checked(self.point, ndim=1, name="facet.point"))
         object.__setattr__(self, "offset", float(self.offset))
         object.__setattr__(self, "radius", float(self.radius))
 
@@ -271,6 +278,7 @@ class BoundaryFacet:
         return bool(ok[0]) if np.asarray(x).ndim == 1 else ok
 
     def to_dict(self) -> dict[str, Any]:
+        """The value as JSON-ready data."""
         return {
             "piece": self.piece,
             "row": self.row,
@@ -284,6 +292,7 @@ class BoundaryFacet:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> BoundaryFacet:
+        """The inverse of :meth:`to_dict`."""
         for key in ("piece", "row", "label", "normal", "offset", "inequalities", "point", "radius"):
             if not isinstance(d, Mapping) or key not in d:
                 raise InputError(f"boundary facet: missing key '{key}'")

@@ -13,11 +13,11 @@ import numpy as np
 from verify.numeric import tolerances
 from verify.errors import DimensionError, InputError, SolverError
 from verify.network.core import ReluNetwork
-from verify.regions import _cells
-from verify.regions._cells import Cell
+from verify.regions import cells
+from verify.regions.cells import Cell
 from verify.solvers.lp import chebyshev_ball, solve_lp
 from verify.regions.enumerate import (
-    _check_options,
+    check_options,
     cell_polytope,
     check_box,
     enumerate_cells,
@@ -36,17 +36,17 @@ def _code_of(label: str) -> int:
     if kind == "neuron":
         return int(idx)
     if kind == "lower":
-        return _cells.lower_code(int(idx))
+        return cells.lower_code(int(idx))
     if kind == "upper":
-        return _cells.upper_code(int(idx))
+        return cells.upper_code(int(idx))
     if label == "output:upper":
-        return _cells.OUT_UPPER
+        return cells.OUT_UPPER
     if label == "output:lower":
-        return _cells.OUT_LOWER
+        return cells.OUT_LOWER
     if kind == "bbox":
-        return _cells.BBOX_BASE - int(idx)
+        return cells.BBOX_BASE - int(idx)
     if kind == "row":
-        return _cells.ROW_BASE - int(idx)
+        return cells.ROW_BASE - int(idx)
     raise InputError(f"region row label: unknown source '{label}'")
 
 
@@ -59,16 +59,16 @@ def _region_cell(region: Region, *, vertex_tol: float) -> Cell:
     if P.labels:
         src = np.array([_code_of(s) for s in P.labels], dtype=np.int64)
     else:
-        src = _cells.ROW_BASE - np.arange(P.n_rows, dtype=np.int64)
+        src = cells.ROW_BASE - np.arange(P.n_rows, dtype=np.int64)
     return Cell(P.A.copy(), P.b.copy(), src, V.copy(), Z)
 
 
 def _tighten(cell: Cell, c: np.ndarray, c0: float, bound: float, *, vertex_tol: float, min_radius: float,
              scale: float) -> Cell | None:
     """``cell ∩ {|c x + c0| <= bound}`` with full-dimensional interior, or ``None``."""
-    out = _cells.cut(cell, c, c0 - bound, _cells.OUT_UPPER, vertex_tol=vertex_tol, scale=scale)
+    out = cells.cut(cell, c, c0 - bound, cells.OUT_UPPER, vertex_tol=vertex_tol, scale=scale)
     if out is not None:
-        out = _cells.cut(out, -c, -c0 - bound, _cells.OUT_LOWER, vertex_tol=vertex_tol, scale=scale)
+        out = cells.cut(out, -c, -c0 - bound, cells.OUT_LOWER, vertex_tol=vertex_tol, scale=scale)
     if out is None or full_dim_point(out, min_radius=min_radius) is None:
         return None
     return out
@@ -107,7 +107,7 @@ def tightened_union(
         In region order, the dropped ones omitted.
     """
     bound = _finite(bound, "bound")
-    _check_options(min_radius=min_radius, vertex_tol=vertex_tol)
+    check_options(min_radius=min_radius, vertex_tol=vertex_tol)
     pieces = []
     for reg in regions:
         cell = _region_cell(reg, vertex_tol=vertex_tol)
@@ -195,7 +195,7 @@ def zk_union(
     """
     lo, hi = check_box(net.n_inputs, lower, upper, what="workspace")
     bound = _finite(bound, "bound")
-    _check_options(min_radius=min_radius, vertex_tol=vertex_tol, zero_tol=zero_tol)
+    check_options(min_radius=min_radius, vertex_tol=vertex_tol, zero_tol=zero_tol)
     T = np.asarray(input_map, dtype=float)
     if T.ndim != 2 or T.shape[0] != net.n_inputs or T.shape[1] < 1:
         raise DimensionError(
@@ -253,7 +253,7 @@ def _domain_cell(T1: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, vertex_tol: 
             continue
         rows += [-T1[i], T1[i]]
         rhs += [-lo[i], hi[i]]
-        codes += [_cells.lower_code(i), _cells.upper_code(i)]
+        codes += [cells.lower_code(i), cells.upper_code(i)]
     A = np.array(rows)
     b = np.array(rhs)
     ylo, yhi = np.empty(r), np.empty(r)
@@ -269,18 +269,18 @@ def _domain_cell(T1: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, vertex_tol: 
             store[k] = res.x[k]
     pad = 0.01 * (yhi - ylo) + 1e-6 * max(1.0, float(np.abs(np.r_[ylo, yhi]).max()))
     ylo, yhi = ylo - pad, yhi + pad
-    cell: Cell | None = _cells.box_cell(
-        ylo, yhi, codes=([_cells.BBOX_BASE - 2 * k for k in range(r)], [_cells.BBOX_BASE - 2 * k - 1 for k in range(r)])
+    cell: Cell | None = cells.box_cell(
+        ylo, yhi, codes=([cells.BBOX_BASE - 2 * k for k in range(r)], [cells.BBOX_BASE - 2 * k - 1 for k in range(r)])
     )
     scale = max(1.0, float(np.abs(np.r_[ylo, yhi]).max()))
     for a, beta, code in zip(A, b, codes):
         assert cell is not None
-        cell = _cells.cut(cell, a, -beta, code, vertex_tol=vertex_tol, scale=scale, add_touching=True)
+        cell = cells.cut(cell, a, -beta, code, vertex_tol=vertex_tol, scale=scale, add_touching=True)
         if cell is None:
             return None
     assert cell is not None
-    cell = _cells.dedupe(_prune_all(cell))
-    if (cell.src <= _cells.BBOX_BASE).any() and _cells.facet_mask(cell)[cell.src <= _cells.BBOX_BASE].any():
+    cell = cells.dedupe(_prune_all(cell))
+    if (cell.src <= cells.BBOX_BASE).any() and cells.facet_mask(cell)[cell.src <= cells.BBOX_BASE].any():
         logger.warning("zk_union: a bounding-box face survived as a facet of the workspace slice")
     return cell
 
@@ -344,7 +344,7 @@ def boundary_facets(
     Cost: otherwise one LP per facet, plus ``1 + rows`` LPs per (part, neighbour) pair that
     intersect, plus one LP per returned part (its relative-interior point).
     """
-    _check_options(min_radius=min_radius, match_tol=match_tol, vertex_tol=vertex_tol)
+    check_options(min_radius=min_radius, match_tol=match_tol, vertex_tol=vertex_tol)
     norm = [_normalized(P) for P in pieces]
     owners, rows_all, rhs_all = [], [], []
     for i, (A, b, ok) in enumerate(norm):

@@ -6,20 +6,16 @@ Stage ``report`` of the pipeline (after ``check``)::
                                   --figures---> fig_*.png (matplotlib, imported only here)
                                   --html------> index.html (inline CSS, no script, no external URL)
 
-Modules: :mod:`~verify.report.data` (reading a certificate, decoding its box tree),
+Modules: :mod:`~verify.report.data` (reading a certificate; its box trees are decoded by
+:mod:`verify.certify.boxtree`),
 :mod:`~verify.report.analysis` (the computations, each skippable with a reason),
 :mod:`~verify.report.geometry` (clipping and slicing for drawing), :mod:`~verify.report.figures`,
 :mod:`~verify.report.html`, :mod:`~verify.report.render` (writing the directory) and
 :mod:`~verify.cli.report` (the ``report`` and ``audit`` subcommands).
 """
 
-from verify.report.data import (
-    BoxTree,
-    Subject,
-    decode_box_tree,
-    read_certificate,
-    subject_from_certificate,
-)
+from verify.certify.boxtree import BoxTree, decode_box_tree
+from verify.report.data import Subject, read_certificate, subject_from_certificate
 from verify.report.render import ReportResult, report_certificate, write_report
 
 __all__ = [

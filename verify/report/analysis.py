@@ -22,8 +22,8 @@ from verify.errors import VerifyError
 from verify.report.data import Subject
 
 if TYPE_CHECKING:  # pragma: no cover
-    from verify.audit.core import NetworkFacts
-    from verify.direct.core import RayCastResult
+    from verify.audit import NetworkFacts
+    from verify.direct import RayCastResult
     from verify.level.invariance import InvarianceReport
     from verify.regions import BoundaryFacet, Polytope, Region
 
@@ -164,8 +164,8 @@ def trajectories(subject: Subject, *, count: int = TRAJECTORIES, seed: int = 0, 
 def multigains(subject: Subject, kappas: Sequence[float] = MULTIGAIN_KAPPAS) -> list[GainLevel]:
     """PI sets of LMI gains for several kappa (eq:LMIGainPara, max log det), each with its level by
     per-region QPs for the certificate's network and epsilon, plus the certificate's own gain."""
-    from verify.gains.core import lmi_gain
-    from verify.level.core import LevelProblem, level_qp
+    from verify.gains import lmi_gain
+    from verify.level import LevelProblem, level_qp
     from verify.report.geometry import ellipsoid_volume
 
     gain, net = subject.gain, subject.network
@@ -237,8 +237,8 @@ def analyse(subject: Subject, *, kernel: Mapping[str, Any] | None = None,
     computation: see :func:`verify.report.render.write_report`), None for an audit without a
     certificate. ``ray``: a ray cast already computed for this model and gain (an audit's), reused
     instead of recomputed."""
-    from verify.audit.core import network_facts
-    from verify.direct.core import ray_cast_limit
+    from verify.audit import network_facts
+    from verify.direct import ray_cast_limit
     from verify.level.invariance import simulate_invariance
     from verify.regions import (
         boundary_facets,

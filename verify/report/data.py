@@ -2,14 +2,14 @@
 
 :func:`subject_from_certificate` reads the certificate of contracts section 3 into a
 :class:`Subject`: the model rebuilt from ``system`` (so the report needs no model folder), the
-network, the gain, the workspace and the claimed numbers. :func:`decode_box_tree` turns the
-pre-order ``proof.epsilon_tree`` into its leaf boxes (the same walk as the kernel's, in floats:
-this is for drawing and statistics, the kernel re-checks the tree exactly).
+network, the gain, the workspace and the claimed numbers, with its box trees decoded by
+:func:`verify.certify.boxtree.decode_box_tree` (for drawing and statistics; the kernel re-checks
+the trees exactly).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -17,137 +17,26 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from verify.certify.boxtree import BoxTree, decode_box_tree
 from verify.errors import InputError
+from verify.numeric.arrays import readonly
+from verify.numeric.exact import exact_number
 
 if TYPE_CHECKING:  # pragma: no cover
-    from verify.gains.core import Gain
+    from verify.gains import Gain
     from verify.model import FlatModel
     from verify.network import ReluNetwork
 
 
-def _ro(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
-
-
-def exact_number(x: Any, where: str) -> Fraction:
+def _number(x: Any, where: str) -> Fraction:
     """A certificate number (JSON number, decimal string or ``"p/q"``) as an exact Fraction."""
-    if isinstance(x, bool):
-        raise InputError(f"{where}: expected a number, found {x!r}")
-    if isinstance(x, (int, Fraction)):
-        return Fraction(x)
-    if isinstance(x, float):
-        return Fraction(repr(x))
-    if isinstance(x, str):
-        try:
-            return Fraction(x.strip())
-        except (ValueError, ZeroDivisionError):
-            pass
-    raise InputError(f"{where}: expected a number (or a decimal string), found {x!r}")
+    return exact_number(x, where, floats=True)
 
 
 def _numbers(x: Any, where: str, n: int | None = None) -> list[Fraction]:
     if not isinstance(x, list) or (n is not None and len(x) != n):
         raise InputError(f"{where}: expected a list of {n if n is not None else 'some'} numbers")
-    return [exact_number(v, f"{where}[{i}]") for i, v in enumerate(x)]
-
-
-@dataclass(frozen=True)
-class BoxTree:
-    """The leaves of a pre-order bisection tree (``proof.epsilon_tree``).
-
-    Attributes
-    ----------
-    lower, upper
-        Leaf boxes (``leaves x d``), in pre-order.
-    depth
-        Depth of each leaf (number of bisections from the root).
-    splits
-        Number of splits along each input.
-    kinds
-        For trees whose leaves are objects (``proof.direct_tree``: ``{"kind": "inside"|"outside"}``),
-        each leaf's kind; empty for ``-1`` leaves.
-    """
-
-    lower: np.ndarray
-    upper: np.ndarray
-    depth: np.ndarray
-    splits: np.ndarray
-    kinds: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        for name in ("lower", "upper", "depth", "splits"):
-            object.__setattr__(self, name, _ro(getattr(self, name)))
-
-    @property
-    def leaves(self) -> int:
-        return int(self.depth.size)
-
-    @property
-    def max_depth(self) -> int:
-        return int(self.depth.max()) if self.depth.size else 0
-
-    def depth_histogram(self) -> dict[int, int]:
-        values, counts = np.unique(self.depth.astype(int), return_counts=True)
-        return {int(v): int(c) for v, c in zip(values, counts)}
-
-    def leaf_containing(self, x: Sequence[float]) -> int | None:
-        """Index of a leaf box that contains ``x`` (closed boxes), or None."""
-        xa = np.asarray(x, dtype=float)
-        hit = np.flatnonzero(np.all((self.lower <= xa) & (xa <= self.upper), axis=1))
-        return int(hit[0]) if hit.size else None
-
-
-def decode_box_tree(tree: Sequence[Any], lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray,
-                    *, where: str = "proof.epsilon_tree") -> BoxTree:
-    """Walk a pre-order bisection tree (an int = split at the midpoint along that input, lower half
-    first; ``-1`` or an object with a ``kind`` = leaf) over the box ``lower..upper``.
-
-    Raises
-    ------
-    InputError
-        A malformed tree (an entry that is neither -1 nor an input index, too short or too long).
-    """
-    lo0 = np.asarray(lower, dtype=float)
-    hi0 = np.asarray(upper, dtype=float)
-    d = lo0.size
-    if not isinstance(tree, (list, tuple)):
-        raise InputError(f"{where}: expected a pre-order list")
-    los: list[np.ndarray] = []
-    his: list[np.ndarray] = []
-    depths: list[int] = []
-    kinds: list[str] = []
-    splits = np.zeros(d, dtype=int)
-    stack = [(lo0, hi0, 0)]
-    pos = 0
-    while stack:
-        if pos >= len(tree):
-            raise InputError(f"{where}: ends before the box is tiled")
-        lo, hi, dep = stack.pop()
-        t = tree[pos]
-        pos += 1
-        if isinstance(t, Mapping) or (not isinstance(t, bool) and t == -1):
-            los.append(lo)
-            his.append(hi)
-            depths.append(dep)
-            if isinstance(t, Mapping):
-                kinds.append(str(t.get("kind")))
-            continue
-        if isinstance(t, bool) or not isinstance(t, (int, Fraction)) or int(t) != t or not 0 <= int(t) < d:
-            raise InputError(f"{where}[{pos - 1}]: expected -1 or a split dimension in 0..{d - 1}, found {t!r}")
-        i = int(t)
-        splits[i] += 1
-        m = 0.5 * (lo[i] + hi[i])
-        lo_r = lo.copy()
-        lo_r[i] = m
-        hi_l = hi.copy()
-        hi_l[i] = m
-        stack.append((lo_r, hi, dep + 1))
-        stack.append((lo, hi_l, dep + 1))
-    if pos != len(tree):
-        raise InputError(f"{where}: has entries after the box is tiled")
-    return BoxTree(np.array(los).reshape(-1, d), np.array(his).reshape(-1, d), np.array(depths), splits, tuple(kinds))
+    return [_number(v, f"{where}[{i}]") for i, v in enumerate(x)]
 
 
 @dataclass(frozen=True)
@@ -186,8 +75,8 @@ class Subject:
     direct_root: tuple[np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "lower", _ro(self.lower))
-        object.__setattr__(self, "upper", _ro(self.upper))
+        object.__setattr__(self, "lower", readonly(self.lower))
+        object.__setattr__(self, "upper", readonly(self.upper))
 
     @property
     def n(self) -> int | None:
@@ -250,7 +139,7 @@ def system_definition(cert: Mapping[str, Any]) -> dict[str, Any] | None:
 def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certificate",
                              path: str | None = None) -> Subject:
     """Read a certificate into a :class:`Subject` (raises :class:`InputError` naming the field)."""
-    from verify.gains.core import Gain
+    from verify.gains import Gain
     from verify.model import FlatModel
     from verify.network import ReluNetwork
 
@@ -276,7 +165,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
     if not isinstance(P, list) or len(P) != n:
         raise InputError(f"{source}.P: expected {n} rows of {n} numbers (n = len(K))")
     P_exact = [_numbers(row, f"{source}.P[{i}]", n) for i, row in enumerate(P)]
-    kappa = exact_number(cert["kappa"], f"{source}.kappa")
+    kappa = _number(cert["kappa"], f"{source}.kappa")
     gname = "certificate"
     gkind = "preset"
     summary = cert.get("summary")
@@ -290,7 +179,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
         notes = tuple(str(s) for s in gobj.get("notes", ()) or ())
         objective = str(gobj.get("objective", ""))
         gkind = str(gobj.get("kind", gkind))
-    from verify.gains.core import GAIN_KINDS
+    from verify.gains import GAIN_KINDS
 
     gain = Gain(name=gname, kind=gkind if gkind in GAIN_KINDS else "preset", K_exact=tuple(K),
                 P_exact=tuple(tuple(r) for r in P_exact),
@@ -302,10 +191,10 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
         if net is not None and tuple(model.network_inputs) != net.inputs:
             raise InputError(f"{source}.network.inputs: expected {list(model.network_inputs)} (system.network_inputs), "
                              f"found {list(net.inputs)}")
-    eps_q = exact_number(cert["epsilon"], f"{source}.epsilon")
-    lev_q = exact_number(cert["level"], f"{source}.level")
-    u_bar = exact_number(cert["u_bar"], f"{source}.u_bar")
-    u_scale = exact_number(cert.get("u_scale", 1), f"{source}.u_scale")
+    eps_q = _number(cert["epsilon"], f"{source}.epsilon")
+    lev_q = _number(cert["level"], f"{source}.level")
+    u_bar = _number(cert["u_bar"], f"{source}.u_bar")
+    u_scale = _number(cert.get("u_scale", 1), f"{source}.u_scale")
     if u_bar <= 0 or u_scale <= 0:
         raise InputError(f"{source}.u_bar: u_bar and u_scale must be positive")
     tree = dtree = droot = None
@@ -337,7 +226,7 @@ def subject_from_certificate(cert: Mapping[str, Any], *, source: str = "certific
 
 def subject_from_audit(result: Any) -> Subject:
     """A :class:`Subject` for an audit without a certificate (no gain, no level): the model, the
-    network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.core.AuditResult`)."""
+    network, the certified epsilon and its box tree (``result`` is a :class:`verify.audit.AuditResult`)."""
     from verify.certify.certificate import exact_str
 
     model, net, eps = result.model_obj, result.network_obj, result.epsilon

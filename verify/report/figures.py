@@ -104,6 +104,27 @@ def _poly(ax: Any, poly: np.ndarray, **kw: Any) -> None:
 # Fig. IllusAircraftCellEnum: the network against phi_u, and the tightened set V~
 # ------------------------------------------------------------------------------------------------
 def fig_network(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the network's output over the workspace against the input bound (``fig_network.png``).
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     net = subject.network
     if net is None:
         raise Skip("direct certificate: no network")
@@ -248,6 +269,27 @@ def _facet_kind(label: str) -> tuple[str, str]:
 
 
 def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the set Z_K (where the network bound holds) with the certified ellipsoid E(P, level) inside it.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     if subject.gain is None or an.zk is None:
         raise Skip(an.skipped.get("zk", "no gain"))
     n = subject.gain.n
@@ -344,6 +386,27 @@ def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
 
 
 def fig_zk_slices(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw slices of a 3-D Z_K with the certified ellipsoid, through its touching point.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     if subject.gain is None or an.zk is None:
         raise Skip(an.skipped.get("zk", "no gain"))
     n = subject.gain.n
@@ -385,6 +448,27 @@ def fig_zk_slices(subject: Subject, an: Analysis, path: Path) -> str:
 # Fig. InvarianceTest: trajectories in the original coordinates
 # ------------------------------------------------------------------------------------------------
 def fig_invariance(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw closed-loop trajectories from the boundary of E(P, level) with V along them (invariance by simulation).
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     tr = an.trajectories
     if tr is None or subject.model is None or subject.gain is None:
         raise Skip(an.skipped.get("trajectories", an.skipped.get("invariance", "no gain or no system")))
@@ -474,6 +558,27 @@ def worst_leaf(subject: Subject) -> dict[str, Any] | None:
 
 
 def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the error-bound box tree: its leaves in the two inputs where they are finest, and the depth histogram.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     tree, net = subject.tree, subject.network
     if tree is None or net is None:
         raise Skip("no box tree (proof.epsilon_tree) in the certificate")
@@ -572,6 +677,27 @@ def _along(subject: Subject, direction: np.ndarray,
 
 
 def fig_tightness(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the certified level against the exact-constraint limit found by ray casting.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     if an.ray is None or subject.gain is None or subject.level is None or subject.model is None:
         raise Skip(an.skipped.get("ray", "no gain or no system"))
     P = np.asarray(subject.gain.P)
@@ -623,6 +749,27 @@ def fig_tightness(subject: Subject, an: Analysis, path: Path) -> str:
 # Fig. AirCraftMultigains: PI sets for several kappa
 # ------------------------------------------------------------------------------------------------
 def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the certified ellipsoids of several gain presets in one plot.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     gl = an.multigains
     if not gl or subject.gain is None:
         raise Skip(an.skipped.get("multigains", "no gain"))
@@ -659,6 +806,27 @@ def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
 # Fig. CompareControllers (optional): simulations from `verify simulate`
 # ------------------------------------------------------------------------------------------------
 def fig_controllers(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the simulated closed-loop runs of the controllers (states and input) from the simulations file.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     sims = an.simulations
     if not sims:
         raise Skip("no simulations file")
@@ -713,6 +881,27 @@ def _phi_ratio(subject: Subject, Z: np.ndarray) -> np.ndarray:
 
 
 def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the direct method's certified ellipsoid against the exact input constraint on phi_u.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     if not subject.direct:
         raise Skip("not a direct-method certificate")
     if subject.gain is None or subject.model is None or not subject.level:
@@ -753,6 +942,27 @@ def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
 
 
 def fig_direct_tree(subject: Subject, an: Analysis, path: Path) -> str:
+    """Draw the direct method's box tree: leaves inside and outside the admissible set.
+
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
     tree = subject.direct_tree
     if tree is None or subject.gain is None:
         raise Skip("no direct tree (proof.direct_tree) in the certificate")

@@ -35,6 +35,18 @@ nav a { margin-right: 1em; } .muted { color: #666; font-size: 0.9em; }
 
 
 def esc(x: Any) -> str:
+    """HTML-escape ``str(x)`` (quotes included).
+
+    Parameters
+    ----------
+    x
+        Any value.
+
+    Returns
+    -------
+    str
+        Text safe inside an element or an attribute.
+    """
     return html.escape(str(x), quote=True)
 
 
@@ -74,6 +86,18 @@ def table(rows: Iterable[Sequence[Any]], header: Sequence[str] | None = None, *,
 
 
 def matrix_html(M: Any) -> str:
+    """A matrix as an HTML table of numbers (8 significant digits).
+
+    Parameters
+    ----------
+    M
+        Rows of numbers.
+
+    Returns
+    -------
+    str
+        A ``<table>`` element.
+    """
     rows = [[esc(fmt(v, 8)) for v in r] for r in M]
     return "<table>" + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
 
@@ -110,6 +134,18 @@ def informational(cert: Mapping[str, Any], key: str) -> Mapping[str, Any] | None
 
 
 def summary_section(subject: Subject, an: Analysis) -> str:
+    """The HTML of the summary section: model, network, gain, workspace, epsilon, level and their sources.
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     rows: list[tuple[str, str]] = []
     m = subject.model
     net = subject.network
@@ -211,6 +247,18 @@ def _active(act: Mapping[str, Any]) -> str:
 
 
 def direct_section(subject: Subject) -> str:
+    """The HTML of the direct method's proof section (its box tree).
+
+    Parameters
+    ----------
+    subject
+        The report subject.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     tree = subject.direct_tree
     if tree is None or not subject.direct:
         return ""
@@ -231,6 +279,18 @@ def direct_section(subject: Subject) -> str:
 
 
 def epsilon_section(subject: Subject, an: Analysis) -> str:
+    """The HTML of the error-bound proof at a glance: the box tree's leaves, depths and widths.
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     tree = subject.tree
     if tree is None or subject.network is None:
         return ""
@@ -264,6 +324,18 @@ def epsilon_section(subject: Subject, an: Analysis) -> str:
 
 
 def tightness_section(subject: Subject, an: Analysis) -> str:
+    """The HTML of the tightness section: level / exact-constraint limit (ray cast).
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     if an.ray is None or subject.level is None:
         why = an.skipped.get("ray")
         return ('<section id="tightness"><h2>Tightness</h2><p class="muted">Not computed'
@@ -283,6 +355,18 @@ def tightness_section(subject: Subject, an: Analysis) -> str:
 
 
 def invariance_section(subject: Subject, an: Analysis) -> str:
+    """The HTML of the invariance-simulation summary.
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     rep = an.invariance
     if rep is None:
         why = an.skipped.get("invariance")
@@ -304,6 +388,18 @@ def invariance_section(subject: Subject, an: Analysis) -> str:
 
 
 def multigains_section(subject: Subject, an: Analysis) -> str:
+    """The HTML of the comparison of gain presets (kappa, level, ellipsoid volume).
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     if not an.multigains:
         return ""
     rows = []
@@ -318,6 +414,20 @@ def multigains_section(subject: Subject, an: Analysis) -> str:
 
 
 def controllers_section(subject: Subject, an: Analysis, figure_html: str) -> str:
+    """The HTML of the controller comparison (compute time, constraint, convergence).
+
+    Parameters
+    ----------
+    subject, an
+        The report subject and its analysis.
+    figure_html
+        The HTML of the controllers' figure (empty if it was skipped).
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     sims = an.simulations
     if not sims:
         return ""
@@ -341,6 +451,18 @@ def _basename(p: str) -> str:
 
 
 def audit_section(audit: Mapping[str, Any] | None) -> str:
+    """The HTML of the audit section (output range, regions, Lipschitz constant, stable neurons, claim).
+
+    Parameters
+    ----------
+    audit
+        The ``verify audit --json`` object, or None.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     if not audit:
         return ""
     rows: list[tuple[str, str]] = [
@@ -367,6 +489,18 @@ def audit_section(audit: Mapping[str, Any] | None) -> str:
 
 
 def versions_section(tools: Mapping[str, Any] | None) -> str:
+    """The HTML of the versions section (Python and the installed libraries).
+
+    Parameters
+    ----------
+    tools
+        The certificate's ``tools`` record, or None.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     from importlib import metadata
 
     rows = [("python", platform.python_version())]
@@ -381,12 +515,38 @@ def versions_section(tools: Mapping[str, Any] | None) -> str:
 
 
 def reproduce_section(commands: Sequence[str]) -> str:
+    """The HTML of the commands that reproduce the report.
+
+    Parameters
+    ----------
+    commands
+        Shell command lines.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     if not commands:
         return ""
     return ('<section id="reproduce"><h2>Reproduce</h2><pre>' + "\n".join(esc(c) for c in commands) + "</pre></section>")
 
 
 def notes_section(an: Analysis, figure_skips: Mapping[str, str]) -> str:
+    """The HTML of the list of what is not shown and why.
+
+    Parameters
+    ----------
+    an
+        The report's analysis (its ``skipped`` reasons).
+    figure_skips
+        Figure name -> why it was skipped.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     items = [(k, v) for k, v in an.skipped.items()] + [(f"figure {k}", v) for k, v in figure_skips.items()]
     if not items:
         return ""
@@ -395,11 +555,39 @@ def notes_section(an: Analysis, figure_skips: Mapping[str, str]) -> str:
 
 
 def figure_html(name: str, title: str, caption: str) -> str:
+    """The HTML of one figure: title, image and caption.
+
+    Parameters
+    ----------
+    name
+        The PNG file name (beside ``index.html``).
+    title, caption
+        Text shown above and below the image.
+
+    Returns
+    -------
+    str
+        A ``<figure>`` element.
+    """
     return (f'<figure id="fig-{esc(name)}"><h3>{esc(title)}</h3><img src="{esc(name)}" alt="{esc(title)}">'
             f"<figcaption>{esc(caption)}</figcaption></figure>")
 
 
 def page(title: str, body: Sequence[str]) -> str:
+    """The whole HTML page: inline CSS, navigation and the sections.
+
+    Parameters
+    ----------
+    title
+        The page title.
+    body
+        HTML sections in order (empty strings are left out).
+
+    Returns
+    -------
+    str
+        A complete HTML document (no script, no external URL).
+    """
     nav = ('<nav><a href="#summary">Summary</a><a href="#figures">Figures</a><a href="#epsilon-proof">Error bound</a>'
            '<a href="#tightness">Tightness</a><a href="#reproduce">Reproduce</a><a href="#versions">Versions</a></nav>')
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
@@ -408,4 +596,16 @@ def page(title: str, body: Sequence[str]) -> str:
 
 
 def verdict_block(an: Analysis, subject: Subject) -> str:
+    """The HTML of the kernel's verdict block (valid, refuted, inconclusive or rejected).
+
+    Parameters
+    ----------
+    an, subject
+        The report's analysis and subject.
+
+    Returns
+    -------
+    str
+        An HTML fragment (empty when the section does not apply).
+    """
     return _verdict_block(an, subject)

@@ -44,6 +44,13 @@ class ReportResult:
     timings: Mapping[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        """What was written as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            Plain lists, numbers and strings (the ``--json`` form).
+        """
         return {"index": str(self.index), "figures": list(self.figures), "skipped": dict(self.skipped),
                 "kernel": None if self.kernel is None else dict(self.kernel), "timings": dict(self.timings)}
 
@@ -69,6 +76,22 @@ def find_simulations(out_dir: Path) -> Path | None:
 
 
 def reproduce_commands(subject: Subject, out_dir: Path, *, audit_command: str | None = None) -> list[str]:
+    """The shell commands that reproduce a report (certify, check, report).
+
+    Parameters
+    ----------
+    subject
+        The report subject.
+    out_dir
+        The report directory.
+    audit_command
+        The ``verify audit`` command line, for an audit report.
+
+    Returns
+    -------
+    list of str
+        Command lines, in order.
+    """
     cmds: list[str] = []
     if audit_command:
         cmds.append(audit_command)
@@ -232,4 +255,16 @@ def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
 
 
 def figure_names(result: ReportResult) -> Sequence[str]:
+    """The PNG files a report wrote.
+
+    Parameters
+    ----------
+    result
+        The result of :func:`write_report` or :func:`report_certificate`.
+
+    Returns
+    -------
+    sequence of str
+        File names, relative to the report directory.
+    """
     return result.figures

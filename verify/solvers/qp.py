@@ -1,73 +1,48 @@
 """Convex QPs and LPs with highspy directly (about 7x faster than through Pyomo for many small
 problems, STACK_NOTES.md). HiGHS minimises ``(1/2) x'Qx + c'x``: pass ``Q = 2P`` for ``x'Px``.
 
-Only this subpackage imports highspy; callers get plain :class:`QPResult` values.
+Only :mod:`verify.solvers` imports highspy; callers get plain :class:`QPResult` values. Instances
+come from :func:`verify.solvers.factory.new_highs`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import highspy
+import numpy as np
 from numpy.typing import ArrayLike
 
-import numpy as np
-
 from verify.numeric.tolerances import LP_FEASIBILITY_TOL
+from verify.solvers.factory import INF, model_status, new_highs
 
-try:  # highspy is a core dependency; the import is here so the error names it
-    import highspy
-except ImportError as exc:  # pragma: no cover
-    raise ImportError("highspy is required: pip install highspy") from exc
+__all__ = ["QP_ITERATION_LIMIT", "QPModel", "QPResult", "solve_qp"]
 
-INF = highspy.kHighsInf
 #: Iteration cap of HiGHS's QP solver per solve (the small QPs here need at most a few hundred).
 QP_ITERATION_LIMIT = 2000
 
 
-def _swallow_banner() -> None:
-    """HiGHS prints a copyright banner on stdout when the first ``Highs`` object of a process is
-    created, before any option can be set. That would corrupt ``--json`` output, so the first
-    instance is created here with file descriptor 1 pointed at /dev/null."""
-    import os
-    import sys
-
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real stdout (embedded use): nothing to protect
-        highspy.Highs()
-        return
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
-
-
-_swallow_banner()
-
-_STATUS = {
-    highspy.HighsModelStatus.kOptimal: "optimal",
-    highspy.HighsModelStatus.kInfeasible: "infeasible",
-    highspy.HighsModelStatus.kUnbounded: "unbounded",
-    highspy.HighsModelStatus.kUnboundedOrInfeasible: "unbounded_or_infeasible",
-    highspy.HighsModelStatus.kTimeLimit: "time_limit",
-    highspy.HighsModelStatus.kIterationLimit: "iteration_limit",
-}
-
-
 @dataclass(frozen=True)
 class QPResult:
-    """Outcome of one solve. ``status`` is one of optimal, infeasible, unbounded,
-    unbounded_or_infeasible, time_limit, iteration_limit, error."""
+    """Outcome of one QP (or LP) solve by :class:`QPModel`, as plain data.
+
+    Attributes
+    ----------
+    status
+        A name of :func:`verify.solvers.factory.model_status`: optimal, infeasible, unbounded,
+        unbounded_or_infeasible, time_limit, iteration_limit, error.
+    value
+        The objective ``(1/2) x'Qx + c'x`` (NaN unless optimal).
+    x
+        The optimal point (``None`` unless optimal).
+    row_dual
+        HiGHS row duals (d objective / d row bound): negative on an active upper bound.
+    """
 
     status: str
     value: float
     x: np.ndarray | None
-    #: HiGHS row duals (d objective / d row bound): negative on an active upper bound.
     row_dual: np.ndarray | None = None
 
 
@@ -113,8 +88,7 @@ class QPModel:
         Q = self._Q
         c = self._c
         self.fallbacks = 0
-        h = highspy.Highs()
-        h.setOptionValue("output_flag", False)
+        h = new_highs()
         h.setOptionValue("primal_feasibility_tolerance", feasibility_tol)
         h.setOptionValue("dual_feasibility_tolerance", feasibility_tol)
         # HiGHS's active-set QP solver can cycle on degenerate relaxations; a generous
@@ -161,6 +135,15 @@ class QPModel:
         self._h = h
 
     def set_col_bounds(self, cols: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> None:
+        """Replace the bounds of the columns ``cols`` (kept for later solves).
+
+        Parameters
+        ----------
+        cols
+            Column indices.
+        lower, upper
+            Their new bounds.
+        """
         cols = np.asarray(cols, dtype=np.int32)
         if cols.size:
             self._h.changeColsBounds(cols.size, cols, np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
@@ -247,27 +230,43 @@ class QPModel:
         return QPResult("optimal", value * self._scale, x, duals * self._scale)
 
     def set_cost(self, c: ArrayLike) -> None:
+        """Replace the linear cost ``c`` (scaled like the objective).
+
+        Parameters
+        ----------
+        c
+            The new cost vector (length ``n_cols``).
+        """
         c = np.asarray(c, dtype=float) / self._scale
         self._c = c
         self._h.changeColsCost(c.size, np.arange(c.size, dtype=np.int32), c)
 
     def solve(self) -> QPResult:
+        """Solve with the current bounds and cost.
+
+        A failed or cycling HiGHS solve is retried on fresh copies of the model (with and
+        without presolve), then by Clarabel (counted in ``fallbacks``).
+
+        Returns
+        -------
+        QPResult
+        """
         h = self._h
         h.run()
-        status = _STATUS.get(h.getModelStatus(), "error")
+        status = model_status(h.getModelStatus())
         if status in ("error", "iteration_limit"):
             # HiGHS's QP solver occasionally fails (kSolveError) or cycles on a model modified in
             # place, while a fresh instance of the same model solves it: retry on fresh copies
             # (the second without presolve) and keep the one that worked.
             for presolve in ("on", "off"):
-                fresh = highspy.Highs()
+                fresh = new_highs()
                 for name in ("output_flag", "primal_feasibility_tolerance", "dual_feasibility_tolerance",
                              "time_limit", "qp_iteration_limit"):
                     fresh.setOptionValue(name, h.getOptionValue(name)[1])
                 fresh.setOptionValue("presolve", presolve)
                 fresh.passModel(h.getModel())
                 fresh.run()
-                status = _STATUS.get(fresh.getModelStatus(), "error")
+                status = model_status(fresh.getModelStatus())
                 if status not in ("error", "iteration_limit"):
                     self._h = h = fresh
                     break
@@ -292,7 +291,25 @@ def solve_qp(
     col_upper: ArrayLike | None = None,
     n: int | None = None,
 ) -> QPResult:
-    """One-shot solve of a QP (or LP with ``Q=None``) with free columns by default."""
+    """One-shot solve of a QP (or LP with ``Q=None``) with free columns by default.
+
+    Parameters
+    ----------
+    A, row_lower, row_upper
+        Rows ``row_lower <= A x <= row_upper`` (``A`` may have no rows: then give ``n``).
+    Q
+        Hessian of the leading block (``None`` for an LP); HiGHS minimises ``(1/2) x'Qx + c'x``.
+    c
+        Linear cost (default 0).
+    col_lower, col_upper
+        Column bounds (default free).
+    n
+        Number of columns when ``A`` has no rows.
+
+    Returns
+    -------
+    QPResult
+    """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     N = A.shape[1] if A.size else int(n or 0)
     cl = np.full(N, -np.inf) if col_lower is None else col_lower

@@ -206,6 +206,7 @@ class IpoptOCP:
 
     # -- solves ------------------------------------------------------------------------------------
     def reset(self) -> None:
+        """Forget the previous solution: the next solve starts cold."""
         self._last = None
 
     def solve(self, x0: np.ndarray, *, shift: float = 0.0, cold: bool = False,

@@ -49,18 +49,58 @@ class CodeWriter:
         self._prefix = prefix
 
     def fresh(self) -> str:
+        """A new temporary name.
+
+        Returns
+        -------
+        str
+            The prefix and a counter, unused so far.
+        """
         self._count += 1
         return f"{self._prefix}{self._count}"
 
     def emit(self, line: str) -> None:
+        """Append one line of source.
+
+        Parameters
+        ----------
+        line
+            Python source, without indentation.
+        """
         self.lines.append(line)
 
     def assign(self, rhs: str) -> str:
+        """Emit ``name = rhs`` to a new temporary.
+
+        Parameters
+        ----------
+        rhs
+            A Python expression.
+
+        Returns
+        -------
+        str
+            The temporary's name.
+        """
         name = self.fresh()
         self.emit(f"{name} = {rhs}")
         return name
 
     def expr(self, e: Expr, env: Mapping[str, str]) -> str:
+        """Emit the code of an expression tree (each distinct subexpression once).
+
+        Parameters
+        ----------
+        e
+            The expression.
+        env
+            Variable name -> Python expression of its value.
+
+        Returns
+        -------
+        str
+            A Python expression (a temporary or a constant) with the value of ``e``.
+        """
         key_env = tuple(sorted(env.items()))
         return self._go(e, env, key_env)
 

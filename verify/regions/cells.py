@@ -40,10 +40,12 @@ ROW_BASE = -3_000_000  # rows of a user-built polytope without labels ("row:<k>"
 
 
 def lower_code(i: int) -> int:
+    """The source code of the row ``x_i >= lower_i`` of the input box."""
     return -1 - 2 * i
 
 
 def upper_code(i: int) -> int:
+    """The source code of the row ``x_i <= upper_i`` of the input box."""
     return -2 - 2 * i
 
 
@@ -75,6 +77,7 @@ class Cell:
 
     @property
     def dim(self) -> int:
+        """The ambient dimension."""
         return int(self.V.shape[1])
 
 
@@ -108,6 +111,7 @@ def _prune(cell: Cell) -> Cell:
 
 
 def classify(s: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Masks ``(negative, positive, zero)`` of the signed distances ``s`` with tolerance ``eps``."""
     neg = s < -eps
     pos = s > eps
     return neg, pos, ~(neg | pos)

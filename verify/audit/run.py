@@ -1,0 +1,114 @@
+"""The audit of a network file against a model, :func:`audit_network` (``verify audit``): it loads
+and checks the network (:mod:`.loading`), computes the facts over the workspace (:mod:`.facts`),
+the exact output range, the certified epsilon, decides a claim (:mod:`.claim`) and, for a gain,
+the certified level (:mod:`.level`)."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from verify.audit.claim import CLAIM_TIME_LIMIT, decide_claim, parse_claim
+from verify.audit.facts import network_facts
+from verify.audit.level import level_for_gain
+from verify.audit.loading import load_audited_network
+from verify.audit.result import AuditResult
+from verify.errors import InputError
+from verify.numeric.exact import exact_str
+
+logger = logging.getLogger(__name__)
+
+#: Relative disagreement allowed between the MILP output range and the vertex maximum over the
+#: regions before the audit warns (both are exact up to floating point). A warning never changes
+#: a verdict.
+RANGE_AGREEMENT_RTOL = 1e-7
+
+__all__ = ["RANGE_AGREEMENT_RTOL", "audit_network"]
+
+
+def audit_network(network_path: str | Path, model_arg: str | Path, *, config: str | None = None,
+                  claimed_epsilon: str | float | Fraction | None = None, gain: str | None = None,
+                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False) -> AuditResult:
+    """Audit a network file against a model (see :mod:`verify.audit`).
+
+    Parameters
+    ----------
+    network_path
+        JSON, ONNX (``.onnx``) or torch (``.pt``/``.pth``) network file.
+    model_arg
+        A shipped model name or a model folder.
+    config
+        The model's named configuration (its workspace is used).
+    claimed_epsilon
+        A claimed error bound to decide (exact number or decimal string), or None.
+    gain
+        A gain preset of the model: adds the certified level and its tightness ratio.
+    time_limit
+        Seconds for deciding the claim.
+    kernel
+        Re-check a box-tree proof of the claim with the trusted kernel.
+    allow_pickle
+        Admit a torch file holding a pickled module (loading it runs code from the file).
+
+    Raises
+    ------
+    InputError, IllPosedError
+        Bad files, inputs inconsistent with the model, phi_u undefined on the workspace, a bad claim.
+    """
+    from verify.epsilon import certify_epsilon
+    from verify.encoding.extremes import output_range
+    from verify.model import load_model
+
+    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
+        raise InputError(f"--time-limit: expected a positive number of seconds, found {time_limit!r}")
+    if claimed_epsilon is not None:
+        parse_claim(claimed_epsilon)  # bad input fails before any work
+    timings: dict[str, float] = {}
+    warnings: list[str] = []
+    t = time.perf_counter()
+    model = load_model(model_arg, config=config)
+    net, fmt, names_from = load_audited_network(network_path, model, allow_pickle=allow_pickle)
+    timings["load"] = time.perf_counter() - t
+    lo, hi = model.workspace
+    box = net.input_box
+    if box is not None and (np.any(box[0] > lo) or np.any(box[1] < hi)):
+        warnings.append(f"the network's own input box [{box[0].tolist()}, {box[1].tolist()}] does not contain the "
+                        f"model's workspace: it was trained on a smaller box")
+    t = time.perf_counter()
+    facts = network_facts(net, lo, hi)
+    timings["regions"] = time.perf_counter() - t
+    t = time.perf_counter()
+    rng = output_range(net, lo, hi)
+    timings["output_range"] = time.perf_counter() - t
+    if rng.status != "optimal":
+        warnings.append(f"output range: MILP status {rng.status} (the bounds stay valid)")
+    for mine, ref, what in ((rng.minimum.point_value, facts.vertex_min, "minimum"),
+                            (rng.maximum.point_value, facts.vertex_max, "maximum")):
+        if mine is not None and abs(mine - ref) > RANGE_AGREEMENT_RTOL * max(1.0, abs(ref)):
+            warnings.append(f"output range: the MILP {what} {mine:.12g} and the vertex {what} {ref:.12g} disagree")
+    t = time.perf_counter()
+    eps = certify_epsilon(model, net)
+    timings["epsilon"] = time.perf_counter() - t
+    claim = None
+    if claimed_epsilon is not None:
+        t = time.perf_counter()
+        claim = decide_claim(model, net, eps, claimed_epsilon, time_limit=time_limit, kernel=kernel)
+        timings["claim"] = time.perf_counter() - t
+    level = None
+    if gain is not None:
+        t = time.perf_counter()
+        level, _ = level_for_gain(model_arg, config, gain, Path(network_path), model)
+        timings["level"] = time.perf_counter() - t
+    lo_e, hi_e = model.workspace_exact
+    return AuditResult(
+        network_path=str(network_path), format=fmt, names_from=names_from, model=model.name, config=model.config,
+        inputs=net.inputs, layer_sizes=net.layer_sizes,
+        workspace=(tuple(exact_str(v) for v in lo_e), tuple(exact_str(v) for v in hi_e)),
+        facts=facts, output_range=rng, epsilon=eps, claim=claim, level=level, warnings=tuple(warnings),
+        timings=timings, model_obj=model, network_obj=net,
+    )

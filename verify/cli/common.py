@@ -1,0 +1,149 @@
+"""Pieces shared by the ``verify`` subcommands: exit codes, the argument parser, JSON output and
+the progress bar (used by :mod:`verify.cli.app`, :mod:`verify.cli.simulate` and :mod:`verify.cli.report`).
+
+Exit codes (contracts section 5): :data:`EXIT_OK` success, :data:`EXIT_REFUTED` refuted or invalid,
+:data:`EXIT_BAD_INPUT` bad input or usage, :data:`EXIT_INCONCLUSIVE` inconclusive or not applicable,
+:data:`EXIT_STDOUT_CLOSED` stdout closed before the output was written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_INCONCLUSIVE",
+    "EXIT_NOT_APPLICABLE",
+    "EXIT_OK",
+    "EXIT_REFUTED",
+    "EXIT_STDOUT_CLOSED",
+    "Parser",
+    "Progress",
+    "emit_json",
+    "json_default",
+]
+
+#: Success (a verified certificate, a valid check, a claim that holds, a simulation within bounds).
+EXIT_OK = 0
+#: Refuted or invalid (a counterexample, a certificate the kernel rejects, a violated input bound).
+EXIT_REFUTED = 1
+#: Bad input or usage (one line on stderr naming the file and the field).
+EXIT_BAD_INPUT = 2
+#: Inconclusive (a time limit, a solver in doubt).
+EXIT_INCONCLUSIVE = 3
+#: Not applicable (a controller from this state or with this certificate): the same code as inconclusive.
+EXIT_NOT_APPLICABLE = EXIT_INCONCLUSIVE
+#: Exit code when stdout is closed before the output is written (``verify certify ... | head -1``):
+#: 128 + SIGPIPE, what a shell reports for a tool ended by a broken pipe. Not 0: the output (for
+#: ``certify`` and ``check``, the verdict) was not delivered; not 1..3: those are verdicts.
+EXIT_STDOUT_CLOSED = 141
+
+
+class Parser(argparse.ArgumentParser):
+    """An :class:`argparse.ArgumentParser` that reports a usage error as one line and exit code 2.
+
+    argparse's own default is also 2; this class makes the code explicit (:data:`EXIT_BAD_INPUT`)
+    and keeps the message to the single line ``PROG: error: MESSAGE``.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE`` on stderr and exit with :data:`EXIT_BAD_INPUT`.
+
+        Parameters
+        ----------
+        message
+            The usage error, as argparse words it.
+        """
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def json_default(o: object) -> Any:
+    """The ``default`` hook of :func:`json.dumps` for the values a subcommand prints.
+
+    Parameters
+    ----------
+    o
+        A value :mod:`json` cannot serialise by itself.
+
+    Returns
+    -------
+    object
+        A numpy array as a list, a numpy scalar as the Python number (or bool), a path as its string.
+
+    Raises
+    ------
+    TypeError
+        For any other type.
+    """
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def emit_json(obj: dict[str, Any], *, indent: int | None = 1, allow_nan: bool = True) -> None:
+    """Write ``obj`` as one JSON document and a newline on stdout (the ``--json`` output).
+
+    Parameters
+    ----------
+    obj
+        The object to print; numpy values and paths are converted by :func:`json_default`.
+    indent
+        Indentation of :func:`json.dumps` (None: one line).
+    allow_nan
+        Admit NaN and infinities (not JSON); False raises :class:`ValueError` on them.
+    """
+    sys.stdout.write(json.dumps(obj, indent=indent, allow_nan=allow_nan, default=json_default) + "\n")
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only when stderr is a terminal.
+
+    Called with the fraction done (0..1); the library takes it as its progress callback.
+
+    Parameters
+    ----------
+    label
+        Text before the bar.
+    enabled
+        Show the bar; default: when stderr is a terminal.
+    """
+
+    def __init__(self, label: str, *, enabled: bool | None = None) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def __call__(self, frac: float) -> None:
+        """Redraw the bar at ``frac`` (clipped to 0..1) when its percentage changed.
+
+        Parameters
+        ----------
+        frac
+            Fraction of the work done.
+        """
+        if not self.enabled:
+            return
+        pct = int(100 * min(max(frac, 0.0), 1.0))
+        if pct == self._last:
+            return
+        self._last = pct
+        bar = "#" * (pct // 4)
+        sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+        if pct >= 100:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        """Complete the bar (100%) and end its line, if it is shown and not yet complete."""
+        if self.enabled and self._last < 100:
+            self(1.0)

@@ -1,0 +1,241 @@
+r"""The largest level certified directly on phi_u (:func:`direct_level`).
+
+It first casts rays (:func:`verify.direct.raycast.ray_cast_limit`) for a refuted level, then
+
+``best_first`` (default)
+    one branch and bound over the root box of the refuted level, with open boxes ordered by their
+    rigorous lower bound :math:`L(B)` of :math:`z'Pz`. Every box with :math:`L(B) \le c` is resolved
+    (inside, or split), so at any time every level below the smallest open :math:`L(B)` is proven,
+    with the tree of the current leaves (open ones are ``outside`` for such a level). Probed
+    counterexamples lower the refuted level. It stops when the relative gap between the two is at
+    most ``rel_tol``.
+``bisection``
+    bisection on the level, one fixed-level branch and bound
+    (:func:`verify.direct.fixed.branch_and_bound`) per step.
+
+Both return a proven lower level (with its tree) and a refuted upper level (with the counterexample).
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import TYPE_CHECKING
+
+import numpy as np
+from flint import arb
+
+from verify.direct.enclosure import DirectProblem, lower_below
+from verify.direct.fixed import DIRECT_MAX_BOXES, branch_and_bound, split_dimension
+from verify.direct.raycast import RAY_DIRECTIONS, ray_cast_limit, refuting_point
+from verify.direct.results import Counterexample, DirectCheck, DirectResult, RayCastResult
+from verify.errors import InputError, Verdict
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.gains import Gain
+    from verify.model import FlatModel
+
+__all__ = ["direct_level"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class _Node:
+    lo: np.ndarray
+    hi: np.ndarray
+    depth: np.ndarray
+    L: arb
+    z0: np.ndarray
+    split: int = -1
+    kind: str = "outside"
+    children: tuple[int, int] | None = None
+
+
+def _best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
+                progress: Callable[[float], None] | None) -> tuple[float, Counterexample, int, list[_Node], np.ndarray, np.ndarray]:
+    c_ref = cx.q
+    rlo, rhi = D.root_box(c_ref)
+    root_w = rhi - rlo
+    L0, z00 = D.qmin(rlo, rhi)
+    nodes = [_Node(rlo, rhi, np.zeros(D.n, dtype=int), L0, z00)]
+    heap: list[tuple[float, int]] = [(float(L0), 0)]
+    boxes = 0
+    stop_reason = "gap"
+    while heap:
+        if lower_below(nodes[heap[0][1]].L) >= c_ref * (1.0 - rel_tol):
+            break
+        if boxes >= max_boxes:
+            stop_reason = "budget"
+            break
+        _, idx = heapq.heappop(heap)
+        node = nodes[idx]
+        boxes += 1
+        lo, hi = node.lo, node.hi
+        enc, pm, mags = D.box_enclosure(lo, hi)
+        if enc is not None and D.inside(enc):
+            node.kind = "inside"
+            continue
+        mid = 0.5 * (lo + hi)
+        for p, pre in ((mid, pm), (node.z0, None)):
+            if pre is not None and not D.outside(pre):
+                continue
+            if pre is None and not D.violated_float(p[None, :])[0]:
+                continue
+            q = D.q_exact(p)
+            if q < Fraction(c_ref):
+                c2 = D.counterexample(p)
+                if c2 is not None and c2.q < c_ref:
+                    cx, c_ref = c2, c2.q
+                    logger.debug("direct: counterexample at level %.10g", c_ref)
+        k = split_dimension(lo, hi, root_w, mags, D.P, D.u_bar, c_ref, node.depth,
+                            max_depth=D.max_depth)
+        if k < 0:
+            # cannot split: this box caps the certified level at its bound; keep it open
+            stop_reason = "depth"
+            heapq.heappush(heap, (float(node.L), idx))
+            break
+        m = mid[k]
+        d2 = node.depth.copy()
+        d2[k] += 1
+        hi_l = hi.copy()
+        hi_l[k] = m
+        lo_r = lo.copy()
+        lo_r[k] = m
+        node.split = k
+        ids = []
+        for clo, chi in ((lo, hi_l), (lo_r, hi)):
+            # the child's own bound (not max with the parent's): a replay recomputes exactly this one
+            Lc, zc = D.qmin(clo, chi)
+            nodes.append(_Node(clo, chi, d2, Lc, zc))
+            ids.append(len(nodes) - 1)
+            heapq.heappush(heap, (float(Lc), ids[-1]))
+        node.children = (ids[0], ids[1])
+        if progress is not None and boxes % 1000 == 0:
+            progress(min(1.0, float(nodes[heap[0][1]].L) / c_ref))
+    # every open leaf has L >= Lmin; certify strictly below it
+    Lmin_arb = min((nodes[i].L for _, i in heap), default=arb(c_ref))
+    cert = lower_below(Lmin_arb)
+    cert = min(cert, math.nextafter(c_ref, -math.inf))
+    logger.debug("direct best-first: stopped on %s after %d boxes", stop_reason, boxes)
+    return cert, cx, boxes, nodes, rlo, rhi
+
+
+def _serialise(nodes: list[_Node]) -> tuple[list[int], list[str]]:
+    tree: list[int] = []
+    kinds: list[str] = []
+    stack = [0]
+    while stack:
+        node = nodes[stack.pop()]
+        if node.children is None:
+            tree.append(-1)
+            kinds.append(node.kind)
+        else:
+            tree.append(node.split)
+            stack.append(node.children[1])
+            stack.append(node.children[0])
+    return tree, kinds
+
+
+def direct_level(
+    model: FlatModel,
+    gain: Gain,
+    *,
+    rel_tol: float = 1e-3,
+    method: str = "best_first",
+    max_boxes: int = DIRECT_MAX_BOXES,
+    directions: int = RAY_DIRECTIONS,
+    seed: int = 0,
+    ray: RayCastResult | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> DirectResult:
+    """The largest level certified directly on phi_u, with a refuted level within ``rel_tol`` above.
+
+    Parameters
+    ----------
+    model, gain
+        The flat model and the gain.
+    rel_tol
+        Target relative gap (refuted - certified) / refuted, in (0, 1).
+    method
+        ``'best_first'`` (one branch and bound ordered by the boxes' bounds of z'Pz) or
+        ``'bisection'`` (fixed-level branch and bound per bisection step); see the module docstring.
+    max_boxes
+        Box budget (of the whole search for ``best_first``, per step for ``bisection``). Running out
+        leaves a larger gap (``converged`` False), never an unsound level.
+    directions, seed
+        Ray casting (:func:`ray_cast_limit`); ignored when ``ray`` is given.
+    ray
+        A precomputed ray-casting result.
+    progress
+        Called with a fraction in [0, 1] now and then.
+
+    Returns
+    -------
+    DirectResult
+    """
+    t0 = time.perf_counter()
+    if not (isinstance(rel_tol, float) and 0 < rel_tol < 1):
+        raise InputError(f"rel_tol: expected a float in (0, 1), found {rel_tol!r}")
+    if method not in _METHODS:
+        raise InputError(f"method: expected one of {', '.join(_METHODS)}, found {method!r}")
+    if not (isinstance(max_boxes, int) and max_boxes >= 1):
+        raise InputError(f"max_boxes: expected an integer >= 1, found {max_boxes!r}")
+    D = DirectProblem(model, gain)
+    if ray is None:
+        ray = ray_cast_limit(model, gain, directions=directions, seed=seed)
+    cx = refuting_point(D, ray)
+    cert, cx, boxes, tree, kinds, rlo, rhi = _METHODS[method](D, cx, rel_tol, max_boxes, progress)
+    if cert <= 0.0:  # nothing certified (budget too small): no tree
+        cert, tree, kinds = 0.0, [], []
+    gap = (cx.q - cert) / cx.q
+    res = DirectResult(model=model.name, gain=gain.name, certified_level=cert, refuted_level=cx.q, counterexample=cx,
+                       ray_cast=ray, rel_gap=gap, converged=cert >= cx.q * (1.0 - rel_tol), method=method, boxes=boxes, tree=tuple(tree),
+                       leaf_kinds=tuple(kinds), root_lower=rlo, root_upper=rhi, rel_tol=rel_tol,
+                       seconds=time.perf_counter() - t0)
+    logger.info("direct level (%s): certified %.10g, refuted %.10g, ray cast %.10g, gap %.2e, %d boxes, %.2f s",
+                method, cert, cx.q, ray.limit, gap, boxes, res.seconds)
+    return res
+
+
+def _run_best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
+                    progress: Callable[[float], None] | None
+                    ) -> tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]:
+    cert, cx, boxes, nodes, rlo, rhi = _best_first(D, cx, rel_tol, max_boxes, progress)
+    tree, kinds = _serialise(nodes)
+    return cert, cx, boxes, tree, kinds, rlo, rhi
+
+
+def _run_bisection(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
+                   progress: Callable[[float], None] | None
+                   ) -> tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]:
+    lo, hi = 0.0, cx.q
+    best: DirectCheck | None = None
+    boxes = 0
+    while (hi - lo) > rel_tol * cx.q:
+        mid = 0.5 * (lo + hi)
+        chk = branch_and_bound(D, mid, max_boxes)
+        boxes += chk.boxes
+        if chk.verdict is Verdict.VERIFIED:
+            lo, best = mid, chk
+        else:
+            hi = mid
+            if chk.counterexample is not None and chk.counterexample.q < cx.q:
+                cx = chk.counterexample
+        if progress is not None:
+            progress(min(1.0, rel_tol * cx.q / max(hi - lo, 1e-300)))
+    if best is None:
+        rlo, rhi = D.root_box(cx.q)
+        return 0.0, cx, boxes, [], [], rlo, rhi
+    return best.level, cx, boxes, list(best.tree), list(best.leaf_kinds), best.root_lower, best.root_upper
+
+
+_METHODS: dict[str, Callable[..., tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]]] = {
+    "best_first": _run_best_first,
+    "bisection": _run_bisection,
+}

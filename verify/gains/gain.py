@@ -1,0 +1,208 @@
+"""The result types of the gains stage: :class:`Gain` (K, P, kappa as exact rationals, with their
+nearest doubles) and :class:`GainCheck` (the outcome of :func:`verify.gains.validate_gain`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from verify.errors import InputError, check_shape
+from verify.gains.numbers import exact_matrix, exact_value, exact_vector
+from verify.numeric.arrays import readonly
+from verify.numeric.exact import exact_string
+from verify.numeric.linalg import Mat, Vec, to_floats
+
+__all__ = ["GAIN_KINDS", "Gain", "GainCheck"]
+
+
+#: The kinds of :class:`Gain`, i.e. where its numbers come from.
+GAIN_KINDS = ("lmi", "lqr", "lyapunov", "mpc", "preset")
+
+
+@dataclass(frozen=True)
+class Gain:
+    r"""A feedback gain with its Lyapunov matrix and decay rate.
+
+    The exact rationals are the gain; the float arrays are derived from them.
+
+    Parameters
+    ----------
+    name
+        Preset or recipe name (``"paper_clf"``, ``"lmi_k0.1"``...).
+    kind
+        One of :data:`GAIN_KINDS`.
+    K_exact
+        Feedback ``v = K z`` (length n), exact.
+    P_exact
+        Lyapunov matrix (n x n), exact.
+    kappa_exact
+        Decay rate of eq:CLF_derivative, exact.
+    objective
+        How the numbers were chosen (``"max log det Upsilon"``, ``"LQR (CARE)"``...).
+    notes
+        Free-text provenance and comparisons, one sentence each.
+    params
+        Recipe parameters (exact decimal strings, JSON-able), e.g. ``Q``, ``R``, ``delta``.
+    stage_cost
+        ``(Q, R)`` exact, for an MPC terminal cost: :func:`validate_gain` then also checks
+        :math:`(A+BK)^\top P + P(A+BK) + Q + K^\top R K \preceq 0` (Proposition 3 b).
+
+    Attributes
+    ----------
+    K, P : numpy.ndarray
+        Nearest doubles of ``K_exact`` (shape ``(n,)``) and ``P_exact`` (``(n, n)``), read-only.
+    kappa : float
+        Nearest double of ``kappa_exact``.
+    n : int
+        State dimension.
+    """
+
+    name: str
+    kind: str
+    K_exact: Vec
+    P_exact: Mat
+    kappa_exact: Fraction
+    objective: str = ""
+    notes: tuple[str, ...] = ()
+    params: Mapping[str, Any] = field(default_factory=dict)
+    stage_cost: tuple[Mat, Fraction] | None = None
+    K: np.ndarray = field(init=False, repr=False, compare=False)
+    P: np.ndarray = field(init=False, repr=False, compare=False)
+    kappa: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.kind not in GAIN_KINDS:
+            raise InputError(f"gain '{self.name}': kind: expected one of {', '.join(GAIN_KINDS)}, "
+                             f"found {self.kind!r}")
+        P = exact_matrix(self.P_exact, f"gain '{self.name}': P")
+        n = len(P)
+        check_shape(f"gain '{self.name}': P", (n, len(P[0])), (n, n))
+        K = exact_vector(self.K_exact, f"gain '{self.name}': K")
+        check_shape(f"gain '{self.name}': K", (len(K),), (n,))
+        kappa = exact_value(self.kappa_exact, f"gain '{self.name}': kappa")
+        object.__setattr__(self, "P_exact", P)
+        object.__setattr__(self, "K_exact", K)
+        object.__setattr__(self, "kappa_exact", kappa)
+        object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "params", dict(self.params))
+        if self.stage_cost is not None:
+            Q = exact_matrix(self.stage_cost[0], f"gain '{self.name}': stage_cost Q")
+            check_shape(f"gain '{self.name}': stage_cost Q", (len(Q), len(Q[0])), (n, n))
+            R = exact_value(self.stage_cost[1], f"gain '{self.name}': stage_cost R")
+            object.__setattr__(self, "stage_cost", (Q, R))
+        object.__setattr__(self, "K", readonly(to_floats(K)))
+        object.__setattr__(self, "P", readonly(to_floats(P)))
+        object.__setattr__(self, "kappa", float(kappa))
+
+    @property
+    def n(self) -> int:
+        """State dimension (the size of P)."""
+        return len(self.P_exact)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; every number an exact decimal string (or ``"p/q"``)."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "K": [exact_string(k) for k in self.K_exact],
+            "P": [[exact_string(x) for x in r] for r in self.P_exact],
+            "kappa": exact_string(self.kappa_exact),
+            "objective": self.objective,
+            "notes": list(self.notes),
+            "params": dict(self.params),
+            "stage_cost": None if self.stage_cost is None else {
+                "Q": [[exact_string(x) for x in r] for r in self.stage_cost[0]],
+                "R": exact_string(self.stage_cost[1]),
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Gain:
+        """Inverse of :meth:`to_dict` (numbers may also be JSON numbers, read as their decimals)."""
+        allowed = {"name", "kind", "K", "P", "kappa", "objective", "notes", "params", "stage_cost"}
+        if not isinstance(d, Mapping):
+            raise InputError(f"gain: expected an object, found {type(d).__name__}")
+        unknown = set(d) - allowed
+        if unknown:
+            raise InputError(f"gain: unknown keys {sorted(unknown)} (allowed: {sorted(allowed)})")
+        missing = {"name", "kind", "K", "P", "kappa"} - set(d)
+        if missing:
+            raise InputError(f"gain: missing keys {sorted(missing)}")
+        name = str(d["name"])
+        sc = d.get("stage_cost")
+        stage = None
+        if sc is not None:
+            if not isinstance(sc, Mapping) or set(sc) != {"Q", "R"}:
+                raise InputError(f"gain '{name}': stage_cost: expected {{'Q': ..., 'R': ...}}")
+            stage = (exact_matrix(sc["Q"], f"gain '{name}': stage_cost Q"),
+                     exact_value(sc["R"], f"gain '{name}': stage_cost R"))
+        return cls(
+            name=name,
+            kind=str(d["kind"]),
+            K_exact=exact_vector(d["K"], f"gain '{name}': K"),
+            P_exact=exact_matrix(d["P"], f"gain '{name}': P"),
+            kappa_exact=exact_value(d["kappa"], f"gain '{name}': kappa"),
+            objective=str(d.get("objective", "")),
+            notes=tuple(str(s) for s in d.get("notes", ())),
+            params=dict(d.get("params", {})),
+            stage_cost=stage,
+        )
+
+
+@dataclass(frozen=True)
+class GainCheck:
+    r"""Outcome of :func:`validate_gain` (which raises on any failure of a required condition).
+
+    Attributes
+    ----------
+    name
+        The gain's name.
+    n
+        State dimension.
+    kappa
+        The validated decay rate (exact).
+    P_leading_minors
+        Leading principal minors of P, exact (all > 0: P ≻ 0 by Sylvester's criterion).
+    decay_strict
+        ``True`` if :math:`S = -((A+BK)^\top P + P(A+BK) + \kappa P) \succ 0` (leading minors),
+        ``False`` if only :math:`S \succeq 0` (exact symmetric elimination).
+    lmi_holds
+        Whether :math:`(A+BK)^\top P + P(A+BK) \preceq -2\kappa P` holds exactly: eq:LMIGainPara in
+        P-form (equivalent to the Upsilon-form by congruence with P when ``K = -B'P``). Information.
+    K_is_minus_BtP
+        Whether ``K = -B'P`` exactly (eq:gainPara). Information.
+    stage_cost_holds
+        For a gain with a stage cost: the exact check of
+        :math:`(A+BK)^\top P + P(A+BK) + Q + K^\top RK \preceq 0` (raised on failure); else ``None``.
+    kappa_max
+        Largest decay rate these P, K certify, in floating point (information only; nan if the
+        float eigensolver fails on an exactly positive definite but ill-conditioned P).
+    """
+
+    name: str
+    n: int
+    kappa: Fraction
+    P_leading_minors: tuple[Fraction, ...]
+    decay_strict: bool
+    lmi_holds: bool
+    K_is_minus_BtP: bool
+    stage_cost_holds: bool | None
+    kappa_max: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; the exact numbers as decimal strings (or ``"p/q"``)."""
+        return {
+            "name": self.name,
+            "n": self.n,
+            "kappa": exact_string(self.kappa),
+            "P_leading_minors": [exact_string(m) for m in self.P_leading_minors],
+            "decay_strict": self.decay_strict,
+            "lmi_holds": self.lmi_holds,
+            "K_is_minus_BtP": self.K_is_minus_BtP,
+            "stage_cost_holds": self.stage_cost_holds,
+            "kappa_max": self.kappa_max,
+        }
