@@ -133,13 +133,7 @@ class ClaimOutcome:
     seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        """The decision as a JSON-serialisable dict.
-
-        Returns
-        -------
-        dict
-            Plain lists, numbers and strings (the ``--json`` form).
-        """
+        """The decision as a JSON-serialisable dict of plain lists, numbers and strings (the ``--json`` form)."""
         return {
             "verdict": self.verdict.value,
             "claimed": self.claimed,

@@ -84,13 +84,7 @@ class NetworkFacts:
         return len(self.stable_active) + len(self.stable_inactive)
 
     def to_dict(self) -> dict[str, Any]:
-        """The facts as a JSON-serialisable dict.
-
-        Returns
-        -------
-        dict
-            Plain lists, numbers and strings (the ``--json`` form).
-        """
+        """The facts as a JSON-serialisable dict of plain lists, numbers and strings (the ``--json`` form)."""
         return {
             "regions": self.regions,
             "patterns": list(self.patterns),

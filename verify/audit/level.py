@@ -61,13 +61,8 @@ class LevelOutcome:
     ray: RayCastResult | None = field(repr=False, compare=False, default=None)
 
     def to_dict(self) -> dict[str, Any]:
-        """The level and its tightness (without the certificate) as a JSON-serialisable dict.
-
-        Returns
-        -------
-        dict
-            Plain lists, numbers and strings (the ``--json`` form).
-        """
+        """The level and its tightness (without the certificate) as a JSON-serialisable dict of plain
+        lists, numbers and strings (the ``--json`` form)."""
         return {
             "gain": self.gain,
             "status": self.status,

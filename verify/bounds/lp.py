@@ -446,10 +446,8 @@ def lp_tightened_bounds(
 
     Parameters
     ----------
-    net
-        The network.
-    lower, upper
-        The input box.
+    net, lower, upper
+        The network and the input box.
     initial
         Valid bounds for this box to start from (default: :func:`interval_bounds`).
     pad

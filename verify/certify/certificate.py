@@ -168,6 +168,27 @@ def point_str(z: np.ndarray) -> list[str]:
 _CHECKED: dict[tuple[str, str], tuple[bytes, dict[str, Any]]] = {}
 
 
+def check_text(text: str, where: str) -> Mapping[str, Any]:
+    """Run the trusted kernel on a certificate's exact JSON text and return its verdict.
+
+    Raises
+    ------
+    InputError
+        The text cannot be read as a certificate (link ``structure``): exit 2; the message starts with ``where``.
+    CertificateRejected
+        The kernel rejects it (a link fails): exit 1; the message names ``where`` and the link.
+    """
+    from verify.check import CheckFailure, check_certificate, load_exact
+    from verify.errors import CertificateRejected, InputError
+
+    try:
+        return check_certificate(load_exact(text, where))
+    except CheckFailure as exc:
+        if exc.link == "structure":
+            raise InputError(f"{where}: {exc}") from None
+        raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+
+
 def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """Read a certificate file and run the trusted kernel on exactly those bytes.
 

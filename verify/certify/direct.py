@@ -25,7 +25,6 @@ Certificate layout (read by :class:`verify.check.kernel.DirectCertificate`)::
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from collections.abc import Sequence
@@ -37,7 +36,7 @@ import numpy as np
 from verify.certify.boxtree import decode_box_tree
 from verify.certify.certificate import assemble, exact_str, round_decimal
 from verify.errors import InputError, Verdict
-from verify.certify.pipeline import CertifyOutcome
+from verify.certify.pipeline import CertifyOutcome, kernel_check_verified
 from verify.gains import load_model_and_gain
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -108,6 +107,12 @@ def direct_proof(gain: Gain, level: Fraction, tree: Sequence[int], leaf_kinds: S
     return out
 
 
+def _drop_level_upper(cert: dict[str, Any], exc: Exception) -> None:
+    # the witness is informative only: drop it, the proof stands without
+    log.warning("dropping level_upper, which the kernel rejects: %s", exc)
+    cert["level_upper"] = None
+
+
 def certify_direct_model(
     model_name: str,
     *,
@@ -132,7 +137,6 @@ def certify_direct_model(
         reason) when nothing could be certified or the kernel rejects it. Never raises on a failed
         proof; raises :class:`verify.errors.VerifyError` on bad input.
     """
-    from verify.check import CheckFailure, check_certificate, load_exact
     from verify.direct import direct_level
 
     timings: dict[str, float] = {}
@@ -191,21 +195,7 @@ def certify_direct_model(
     cert["method"] = "direct"
 
     t = time.perf_counter()
-    if status == Verdict.VERIFIED:
-        try:
-            check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
-        except CheckFailure as exc:
-            if exc.link == "witnesses":  # informative only: drop it, the proof stands without
-                log.warning("dropping level_upper, which the kernel rejects: %s", exc)
-                cert["level_upper"] = None
-                try:
-                    check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
-                except CheckFailure as exc2:
-                    status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
-            else:
-                status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc}"
-        if status != Verdict.VERIFIED:
-            cert["status"], cert["reason"] = status.value, reason
+    status, reason = kernel_check_verified(cert, status, reason, _drop_level_upper)
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

@@ -57,6 +57,55 @@ class CertifyOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+def _drop_witness(cert: dict[str, Any], exc: Exception) -> None:
+    # the witnesses are informative; drop the one that does not re-evaluate exactly
+    logger.warning("dropping a witness the kernel rejects: %s", exc)
+    cert["level_upper"] = None if "level_upper" in str(exc) else cert["level_upper"]
+    cert["epsilon_lower"] = None if "epsilon_lower" in str(exc) else cert["epsilon_lower"]
+
+
+def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | None,
+                          drop_witness: Callable[[dict[str, Any], Exception], None]) -> tuple[Verdict, str | None]:
+    """Let the trusted kernel decide a certificate that claims ``verified`` (any other status is returned as is).
+
+    A rejected witness (link ``witnesses``) is informative only: ``drop_witness(cert, exc)`` removes it and
+    the kernel checks again. Any other rejection makes the certificate inconclusive; ``cert["status"]`` and
+    ``cert["reason"]`` are then updated in place.
+
+    Parameters
+    ----------
+    cert
+        The assembled certificate (modified in place).
+    status, reason
+        The status the pipeline reached and its reason.
+    drop_witness
+        Removes the rejected witness from ``cert`` (and says so in the log).
+
+    Returns
+    -------
+    (Verdict, str or None)
+        The status and reason after the kernel's check.
+    """
+    from verify.check import CheckFailure, check_certificate, load_exact
+
+    if status != Verdict.VERIFIED:
+        return status, reason
+    try:
+        check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+    except CheckFailure as exc:
+        if exc.link == "witnesses":
+            drop_witness(cert, exc)
+            try:
+                check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+            except CheckFailure as exc2:
+                status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
+        else:
+            status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc}"
+    if status != Verdict.VERIFIED:
+        cert["status"], cert["reason"] = status.value, reason
+    return status, reason
+
+
 def certify_model(
     model_name: str,
     *,
@@ -207,25 +256,7 @@ def certify_model(
             status, reason = Verdict.INCONCLUSIVE, f"a counterexample was reported but does not re-evaluate exactly: {exc}"
             cert["status"], cert["reason"] = status.value, reason
             cert.pop("counterexample", None)
-    if status == Verdict.VERIFIED:
-        text = json.dumps(cert, sort_keys=True)
-        try:
-            check_certificate(load_exact(text))
-        except CheckFailure as exc:
-            if exc.link == "witnesses":
-                # the witnesses are informative; drop the one that does not re-evaluate exactly
-                logger.warning("dropping a witness the kernel rejects: %s", exc)
-                cert["level_upper"] = None if "level_upper" in str(exc) else cert["level_upper"]
-                cert["epsilon_lower"] = None if "epsilon_lower" in str(exc) else cert["epsilon_lower"]
-                try:
-                    check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
-                except CheckFailure as exc2:
-                    status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
-            else:
-                status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc}"
-        if status != Verdict.VERIFIED:
-            cert["status"] = status.value
-            cert["reason"] = reason
+    status, reason = kernel_check_verified(cert, status, reason, _drop_witness)
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

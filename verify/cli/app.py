@@ -16,7 +16,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -28,7 +28,10 @@ from verify.cli.common import (
     EXIT_STDOUT_CLOSED,
     Parser,
     Progress,
+    add_allow_pickle,
+    command,
     emit_json,
+    int_in,
 )
 from verify.errors import CertificateRejected, SolverError, VerifyError
 from verify.files.outpaths import check_output_file
@@ -61,19 +64,9 @@ def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
     return arr
 
 
+@command()
 def cmd_regions(args: argparse.Namespace) -> int:
-    """Run ``verify regions``: count (and list) the full-dimensional activation regions of a network in a box.
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-    """
+    """Run ``verify regions``: count (and list) the full-dimensional activation regions of a network in a box."""
     from verify.errors import InputError
     from verify.network import load_network
     from verify.regions import enumerate_regions
@@ -123,19 +116,9 @@ def cmd_regions(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+@command()
 def cmd_train(args: argparse.Namespace) -> int:
-    """Run ``verify train``: train the ReLU approximation of a model's phi_u and write the network file.
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-    """
+    """Run ``verify train``: train the ReLU approximation of a model's phi_u and write the network file."""
     from verify.model import load_model
     from verify.network import save_network
     from verify.network.train import TrainSettings, train_network
@@ -179,19 +162,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+@command()
 def cmd_level(args: argparse.Namespace) -> int:
-    """Run ``verify level``: the largest invariant level for a problem file (per-region QPs, MIQP or SCIP).
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-    """
+    """Run ``verify level``: the largest invariant level for a problem file (per-region QPs, MIQP or SCIP)."""
     from verify.errors import InputError
     from verify.files.jsonio import read_json
     from verify.level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
@@ -250,20 +223,9 @@ GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the co
                      "invariance certificate: trajectories under v = Kz may leave E(P, c)")
 
 
+@command("0 valid, 1 invalid, 2 unreadable, 3 a certificate that claims nothing.")
 def cmd_check(args: argparse.Namespace) -> int:
-    """Run ``verify check``: re-check a certificate with the trusted kernel.
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-        0 valid, 1 invalid, 2 unreadable, 3 a certificate that claims nothing.
-    """
+    """Run ``verify check``: re-check a certificate with the trusted kernel."""
     from verify.check import CheckFailure, check_file
     from verify.errors import InputError
 
@@ -300,20 +262,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_INCONCLUSIVE if result["status"] == "inconclusive" else EXIT_OK
 
 
+@command("0 verified, 1 refuted, 3 inconclusive.")
 def cmd_certify(args: argparse.Namespace) -> int:
-    """Run ``verify certify``: Procedure 1 and the second pass (or the direct method), optionally writing the certificate.
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-        0 verified, 1 refuted, 3 inconclusive.
-    """
+    """Run ``verify certify``: Procedure 1 and the second pass (or the direct method), optionally writing the certificate."""
     from verify.certify.certificate import write_certificate
     from verify.errors import Verdict
     from verify.certify.pipeline import certify_model
@@ -369,8 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("network", help="network file (JSON, ONNX or torch)")
     r.add_argument("--lower", nargs="+", metavar="X", help="one lower bound per network input")
     r.add_argument("--upper", nargs="+", metavar="X", help="one upper bound per network input")
-    r.add_argument("--allow-pickle", action="store_true",
-                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
+    add_allow_pickle(r)
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.add_argument("--list", action="store_true", help="with --json: include every region")
     r.set_defaults(func=cmd_regions)
@@ -378,12 +328,12 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
     t.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
     t.add_argument("--config", help="named configuration of the model (workspace + network)")
-    t.add_argument("--hidden", type=_int_in(1, 4096), nargs="+", default=[5], metavar="W",
+    t.add_argument("--hidden", type=int_in(1, 4096), nargs="+", default=[5], metavar="W",
                    help="hidden layer widths (default: 5)")
-    t.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
-    t.add_argument("--mse-steps", type=_int_in(0, 10**7), default=3000)
-    t.add_argument("--minimax-steps", type=_int_in(0, 10**7), default=4000)
-    t.add_argument("--restarts", type=_int_in(1, 1000), default=3)
+    t.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+    t.add_argument("--mse-steps", type=int_in(0, 10**7), default=3000)
+    t.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
+    t.add_argument("--restarts", type=int_in(1, 1000), default=3)
     t.add_argument("--out", help="output file (default: the model's network file)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_train)
@@ -425,21 +375,6 @@ def build_parser() -> argparse.ArgumentParser:
     add_report_parser(sub)
     add_audit_parser(sub)
     return p
-
-
-def _int_in(lo: int, hi: int) -> Callable[[str], int]:
-    """An argparse type: an integer in ``lo..hi`` (usage error, exit 2, otherwise)."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, found {text!r}")
-        return v
-
-    return parse
 
 
 def configure_logging(verbose: int, quiet: bool) -> None:

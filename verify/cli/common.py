@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Callable, NoReturn, TypeVar
 
 import numpy as np
 
@@ -25,7 +25,10 @@ __all__ = [
     "EXIT_STDOUT_CLOSED",
     "Parser",
     "Progress",
+    "add_allow_pickle",
+    "command",
     "emit_json",
+    "int_in",
     "json_default",
 ]
 
@@ -61,6 +64,65 @@ class Parser(argparse.ArgumentParser):
             The usage error, as argparse words it.
         """
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def add_allow_pickle(parser: argparse.ArgumentParser) -> None:
+    """Add ``--allow-pickle`` (the subcommands that read a network file: ``regions``, ``audit``) to ``parser``."""
+    parser.add_argument("--allow-pickle", action="store_true",
+                        help="admit a torch file holding a pickled module (loading it runs code from the file: "
+                             "trusted files only)")
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+_COMMAND_DOC = """
+    Parameters
+    ----------
+    args
+        The parsed command line (:func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit code (contracts section 5).{codes}
+    """
+
+
+def command(exit_codes: str = "") -> Callable[[_F], _F]:
+    """Decorate a ``cmd_*`` function: its docstring gains the parameters and return value every subcommand shares.
+
+    Parameters
+    ----------
+    exit_codes
+        What each exit code means for this subcommand (one line), if it says more than the contracts.
+
+    Returns
+    -------
+    callable
+        The decorator (it returns the function itself).
+    """
+
+    def wrap(func: _F) -> _F:
+        codes = f"\n        {exit_codes}" if exit_codes else ""
+        func.__doc__ = f"{func.__doc__}\n{_COMMAND_DOC.format(codes=codes)}"
+        return func
+
+    return wrap
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse type: an integer in ``lo..hi`` (usage error, exit 2, otherwise)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, found {text!r}")
+        return v
+
+    return parse
 
 
 def json_default(o: object) -> Any:

@@ -16,7 +16,7 @@ import shlex
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from verify.cli.common import EXIT_OK, emit_json
+from verify.cli.common import EXIT_OK, add_allow_pickle, command, emit_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.audit import AuditResult
@@ -49,19 +49,9 @@ def add_report_parser(sub: Any) -> argparse.ArgumentParser:
     return r
 
 
+@command()
 def cmd_report(args: argparse.Namespace) -> int:
-    """Run ``verify report``: write the HTML certificate report.
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-    """
+    """Run ``verify report``: write the HTML certificate report."""
     from verify.files.outpaths import check_output_dir
     from verify.report.render import report_certificate
 
@@ -105,8 +95,7 @@ def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
                    help="seconds for deciding the claim (default 120); running out is undecided (exit 3)")
     a.add_argument("--report", metavar="DIR", help="also write an HTML report (with --gain: of the certificate, "
                                                     "written beside it as certificate.json) and audit.json")
-    a.add_argument("--allow-pickle", action="store_true",
-                   help="admit a torch file holding a pickled module (loading it runs code from the file: trusted files only)")
+    add_allow_pickle(a)
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_audit)
     return a
@@ -121,20 +110,9 @@ def _audit_command(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
+@command("0 no claim or the claim holds, 1 the claim is false, 3 undecided.")
 def cmd_audit(args: argparse.Namespace) -> int:
-    """Run ``verify audit``: audit a network file against a model (and write its report with ``--report``).
-
-    Parameters
-    ----------
-    args
-        The parsed command line (:func:`build_parser`).
-
-    Returns
-    -------
-    int
-        The exit code (contracts section 5).
-        0 no claim or the claim holds, 1 the claim is false, 3 undecided.
-    """
+    """Run ``verify audit``: audit a network file against a model (and write its report with ``--report``)."""
     from verify.audit import audit_network
     from verify.files.outpaths import check_output_dir
 

@@ -21,7 +21,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json
+from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json, int_in
 
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
@@ -38,16 +38,6 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
-    if not 1 <= v <= MAX_HORIZON:
-        raise argparse.ArgumentTypeError(f"expected an integer in 1..{MAX_HORIZON}, found {text!r}")
     return v
 
 
@@ -69,7 +59,7 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
                    help="final time in s (default: " + ", ".join(f"case {k}: {v:g}" for k, v in DEFAULT_T_FINAL.items()) + ")")
     s.add_argument("--certificate", metavar="F", help="certificate file, checked by the trusted kernel before use (default: proofs/MODEL.json; "
                         "FMPC: proofs/MODEL_fmpc.json; qMPC uses none)")
-    s.add_argument("--horizon", type=_positive_int, metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
+    s.add_argument("--horizon", type=int_in(1, MAX_HORIZON), metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
     s.add_argument("--step", type=_positive, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
     s.add_argument("--trace", action="store_true", help="with --json: include per-step controller diagnostics")
     s.add_argument("--json", action="store_true", help="print one JSON object")

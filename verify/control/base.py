@@ -319,18 +319,12 @@ def _check_text(text: str, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
     Memoised per sha256 of the text (the kernel is deterministic)."""
     import hashlib
 
-    from verify.check import CheckFailure, check_certificate, load_exact
-    from verify.errors import CertificateRejected
+    from verify.certify.certificate import check_text
 
     key = hashlib.sha256(text.encode("utf-8")).hexdigest()
     hit = _CHECKED_TEXT.get(key)
     if hit is None:
-        try:
-            verdict = check_certificate(load_exact(text, where))
-        except CheckFailure as exc:
-            if exc.link == "structure":
-                raise InputError(f"{where}: {exc}") from None
-            raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+        verdict = check_text(text, where)
         if len(_CHECKED_TEXT) >= _CHECKED_TEXT_MAX:
             _CHECKED_TEXT.clear()
         hit = _CHECKED_TEXT[key] = (json.loads(text), dict(verdict))

@@ -17,7 +17,8 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var
+from verify.model.evaluate import arithmetic_ops, function_table
+from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var, fold
 
 __all__ = ["CodeWriter", "compile_function", "to_casadi"]
 
@@ -105,33 +106,37 @@ class CodeWriter:
         return self._go(e, env, key_env)
 
     def _go(self, e: Expr, env: Mapping[str, str], key_env: tuple[tuple[str, str], ...]) -> str:
-        if isinstance(e, Num):
-            return repr(float(e.value))
-        if isinstance(e, Var):
-            if e.name not in env:
-                raise KeyError(f"expression uses {e.name!r}, which is not an argument")
-            return env[e.name]
-        key = (e, key_env)
-        hit = self._memo.get(key)
-        if hit is not None:
-            return hit
-        if isinstance(e, Neg):
-            rhs = f"-{self._go(e.arg, env, key_env)}"
-        elif isinstance(e, (Add, Sub, Mul, Div)):
-            op = {Add: "+", Sub: "-", Mul: "*", Div: "/"}[type(e)]
-            rhs = f"{self._go(e.left, env, key_env)} {op} {self._go(e.right, env, key_env)}"
-        elif isinstance(e, Pow):
-            b = self._go(e.base, env, key_env)
-            k = e.exponent
-            rhs = "1.0" if k == 0 else (" * ".join([b] * k) if k <= 4 else f"{b} ** {k}")
-        elif isinstance(e, Call):
-            a = self._go(e.arg, env, key_env)
-            rhs = f"1.0 / _m.cos({a})" if e.func == "sec" else f"{_MATH[e.func]}({a})"
-        else:  # pragma: no cover - the Expr union is closed
-            raise TypeError(f"not an expression: {e!r}")
-        name = self.assign(rhs)
-        self._memo[key] = name
-        return name
+        def var(x: Var) -> str:
+            if x.name not in env:
+                raise KeyError(f"expression uses {x.name!r}, which is not an argument")
+            return env[x.name]
+
+        def temp(rhs: Callable[..., str]) -> Callable[..., str]:
+            """The operation that assigns ``rhs`` to a temporary, once per subexpression and env."""
+            def op(x: Expr, *args: str) -> str:
+                key = (x, key_env)
+                hit = self._memo.get(key)
+                if hit is not None:
+                    return hit
+                name = self.assign(rhs(x, *args))
+                self._memo[key] = name
+                return name
+
+            return op
+
+        ops: dict[type, Callable[..., str]] = {
+            Num: lambda x: repr(float(x.value)),
+            Var: var,
+            Neg: temp(lambda x, a: f"-{a}"),
+            Pow: temp(lambda x, b: "1.0" if x.exponent == 0
+                      else (" * ".join([b] * x.exponent) if x.exponent <= 4 else f"{b} ** {x.exponent}")),
+            Call: temp(lambda x, a: f"1.0 / _m.cos({a})" if x.func == "sec" else f"{_MATH[x.func]}({a})"),
+            **{t: temp(lambda x, a, b: f"{a} {_OP[type(x)]} {b}") for t in _OP},
+        }
+        return fold(e, ops)
+
+
+_OP = {Add: "+", Sub: "-", Mul: "*", Div: "/"}
 
 
 def compile_function(name: str, args: Sequence[str], body: Sequence[str], *,
@@ -161,40 +166,6 @@ def to_casadi(e: Expr, env: Mapping[str, Any]) -> Any:
     """The casadi expression of ``e`` with variables from ``env`` (casadi ``SX``/``MX`` or floats)."""
     import casadi as ca
 
-    memo: dict[int, Any] = {}
-    funcs: dict[str, Callable[[Any], Any]] = {
-        "sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "asin": ca.asin, "acos": ca.acos,
-        "atan": ca.atan, "sqrt": ca.sqrt, "exp": ca.exp, "log": ca.log,
-        "sec": lambda a: 1 / ca.cos(a),
-    }
-
-    def go(x: Expr) -> Any:
-        k = id(x)
-        if k in memo:
-            return memo[k]
-        out: Any
-        if isinstance(x, Num):
-            out = float(x.value)
-        elif isinstance(x, Var):
-            out = env[x.name]
-        elif isinstance(x, Neg):
-            out = -go(x.arg)
-        elif isinstance(x, Add):
-            out = go(x.left) + go(x.right)
-        elif isinstance(x, Sub):
-            out = go(x.left) - go(x.right)
-        elif isinstance(x, Mul):
-            out = go(x.left) * go(x.right)
-        elif isinstance(x, Div):
-            out = go(x.left) / go(x.right)
-        elif isinstance(x, Pow):
-            b = go(x.base)
-            out = 1.0 if x.exponent == 0 else b ** x.exponent
-        elif isinstance(x, Call):
-            out = funcs[x.func](go(x.arg))
-        else:  # pragma: no cover
-            raise TypeError(f"not an expression: {x!r}")
-        memo[k] = out
-        return out
-
-    return go(e)
+    ops = arithmetic_ops(lambda x: float(x.value), lambda x: env[x.name], function_table(ca, one=1))
+    ops[Pow] = lambda x, b: 1.0 if x.exponent == 0 else b**x.exponent
+    return fold(e, ops)

@@ -182,10 +182,7 @@ class FMPC:
 
     def diagnostics(self) -> dict[str, Any]:
         """See :meth:`verify.control.base.Controller.diagnostics`."""
-        d = dict(self._last)
-        plan = self.ocp.plan()
-        d["terminal"] = float(plan[1][-1] @ self.cert.P @ plan[1][-1]) if plan is not None else None
-        return d
+        return {**self._last, "terminal": self.ocp.terminal_value(self.cert.P)}
 
     def settings(self) -> dict[str, Any]:
         """See :meth:`verify.control.base.Controller.settings`."""

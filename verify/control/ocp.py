@@ -248,3 +248,8 @@ class IpoptOCP:
         if self.shooting == "single":
             return W[:, 0].copy(), np.asarray(self._states(w, x0))
         return W[:, 0].copy(), W[:, 1:].copy()
+
+    def terminal_value(self, P: np.ndarray) -> float | None:
+        """``x_N' P x_N`` of the last feasible plan's final state (None without a plan)."""
+        plan = self.plan()
+        return float(plan[1][-1] @ P @ plan[1][-1]) if plan is not None else None

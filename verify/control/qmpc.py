@@ -265,10 +265,7 @@ class QMPC:
 
     def diagnostics(self) -> dict[str, Any]:
         """See :meth:`verify.control.base.Controller.diagnostics`."""
-        d = dict(self._last)
-        plan = self.ocp.plan()
-        d["terminal"] = float(plan[1][-1] @ self.term.P @ plan[1][-1]) if plan is not None else None
-        return d
+        return {**self._last, "terminal": self.ocp.terminal_value(self.term.P)}
 
     def settings(self) -> dict[str, Any]:
         """See :meth:`verify.control.base.Controller.settings`."""

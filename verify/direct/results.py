@@ -25,6 +25,17 @@ def exact_double(x: float | Fraction) -> str:
     return format(Decimal(x), "f") if x != int(x) else str(int(x))
 
 
+def _freeze(obj: Any, *arrays: str) -> None:
+    for name in arrays:  # frozen dataclasses: the arrays become read-only copies
+        object.__setattr__(obj, name, readonly(getattr(obj, name)))
+
+
+def _freeze_tree(obj: Any) -> None:
+    _freeze(obj, "root_lower", "root_upper")
+    object.__setattr__(obj, "tree", tuple(int(t) for t in obj.tree))
+    object.__setattr__(obj, "leaf_kinds", tuple(obj.leaf_kinds))
+
+
 #: Leaf kinds of a direct tree.
 LEAF_KINDS = ("outside", "inside")
 
@@ -66,7 +77,7 @@ class RayCastResult:
     seconds: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "point", readonly(self.point))
+        _freeze(self, "point")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (points and levels as exact decimals where the certificate needs them)."""
@@ -99,7 +110,7 @@ class Counterexample:
     kind: str
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "z", readonly(self.z))
+        _freeze(self, "z")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (points and levels as exact decimals where the certificate needs them)."""
@@ -144,10 +155,7 @@ class DirectCheck:
     seconds: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "root_lower", readonly(self.root_lower))
-        object.__setattr__(self, "root_upper", readonly(self.root_upper))
-        object.__setattr__(self, "tree", tuple(int(t) for t in self.tree))
-        object.__setattr__(self, "leaf_kinds", tuple(self.leaf_kinds))
+        _freeze_tree(self)
 
     @property
     def certified(self) -> bool:
@@ -215,10 +223,7 @@ class DirectResult:
     seconds: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "root_lower", readonly(self.root_lower))
-        object.__setattr__(self, "root_upper", readonly(self.root_upper))
-        object.__setattr__(self, "tree", tuple(int(t) for t in self.tree))
-        object.__setattr__(self, "leaf_kinds", tuple(self.leaf_kinds))
+        _freeze_tree(self)
 
     @property
     def ratio(self) -> float:

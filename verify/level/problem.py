@@ -280,11 +280,6 @@ def decay_status(problem: LevelProblem) -> dict[str, Any]:
     problem's doubles spell. Without it the level of a problem is purely geometric: the largest
     :math:`E(P, c)` inside the constraint set, which trajectories may leave.
 
-    Parameters
-    ----------
-    problem
-        The level problem.
-
     Returns
     -------
     dict

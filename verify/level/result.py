@@ -70,18 +70,8 @@ class LevelResult:
 
 
 def workspace_faces(problem: LevelProblem) -> list[tuple[float, np.ndarray, dict[str, Any]]]:
-    """Closed-form minima of z'Pz over each workspace exit half-space.
-
-    Parameters
-    ----------
-    problem
-        The level problem.
-
-    Returns
-    -------
-    list of (float, numpy.ndarray, dict)
-        ``(b^2 / a'P^{-1}a, z, active)`` per finite face.
-    """
+    """Closed-form minima of z'Pz over each workspace exit half-space of the level problem: a list of
+    ``(b^2 / a'P^{-1}a, z, active)``, one per finite face."""
     T, Pinv = problem.T, np.linalg.inv(problem.P)
     out = []
     for i, name in enumerate(problem.network.inputs):
@@ -96,13 +86,7 @@ def workspace_faces(problem: LevelProblem) -> list[tuple[float, np.ndarray, dict
 
 
 def check_origin(problem: LevelProblem) -> None:
-    """Raise :class:`IllPosedError` when the origin itself violates the tightened bound.
-
-    Parameters
-    ----------
-    problem
-        The level problem.
-    """
+    """Raise :class:`IllPosedError` when the origin itself violates the level problem's tightened bound."""
     y0 = float(problem.network.forward(np.zeros(problem.network.n_inputs)))
     if abs(y0) >= problem.bound:
         raise IllPosedError(
@@ -112,18 +96,8 @@ def check_origin(problem: LevelProblem) -> None:
 
 
 def best_face(problem: LevelProblem) -> tuple[float, np.ndarray, dict[str, Any]]:
-    """The best of :func:`workspace_faces` (``inf`` and ``{"kind": "none"}`` without a face).
-
-    Parameters
-    ----------
-    problem
-        The level problem.
-
-    Returns
-    -------
-    (float, numpy.ndarray, dict)
-        Value, point and active piece.
-    """
+    """The best of :func:`workspace_faces` as (value, point, active piece): ``(inf, 0, {"kind": "none"})``
+    without a face."""
     faces = workspace_faces(problem)
     if not faces:
         return math.inf, np.zeros(problem.n), {"kind": "none"}

@@ -8,8 +8,10 @@
   :class:`ExprDomainError` naming the subexpression; no non-finite value is ever returned.
 * :func:`eval_torch` -- torch tensors for training (torch is imported lazily, only here).
 
-Every evaluator memoises by node identity within one call, so shared subtrees (an inlined
-definition used twice) are evaluated once.
+All three are tables of per-node operations for the one walk :func:`verify.model.expr.fold`
+(which memoises by node identity within one call, so shared subtrees -- an inlined definition used
+twice -- are evaluated once); :func:`arithmetic_ops` is the table shared by every backend whose
+values take Python's operators (numpy, torch, casadi).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from flint import ctx
 
 from verify.errors import DomainError, InputError
 from verify.model import interval as iv
-from verify.model.expr import Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var, short
+from verify.model.expr import FUNCTIONS, Add, Call, Div, Expr, Mul, Neg, Num, Pow, Sub, Var, fold, short
 from verify.model.interval import Interval
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -54,21 +56,71 @@ def _missing(name: str) -> InputError:
     return InputError(f"no value given for variable '{name}'")
 
 
+def function_table(ns: Any, *, one: float = 1.0, **names: str) -> dict[str, Callable[[Any], Any]]:
+    """The grammar's functions taken from a numeric namespace (numpy, torch, casadi, math).
+
+    Parameters
+    ----------
+    ns
+        A module whose attributes are the functions (``ns.sin``, ``ns.sqrt``, ...).
+    one
+        The numerator of ``sec(a) = one / ns.cos(a)``.
+    **names
+        Grammar name -> attribute name where they differ (numpy: ``asin="arcsin"``).
+
+    Returns
+    -------
+    dict
+        Every name of :data:`~verify.model.expr.FUNCTIONS` -> its function.
+    """
+    table: dict[str, Callable[[Any], Any]] = {f: getattr(ns, names.get(f, f)) for f in FUNCTIONS if f != "sec"}
+    table["sec"] = lambda a: one / ns.cos(a)
+    return table
+
+
+def arithmetic_ops(num: Callable[[Num], Any], var: Callable[[Var], Any],
+                   funcs: Mapping[str, Callable[[Any], Any]]) -> dict[type, Callable[..., Any]]:
+    """The :func:`~verify.model.expr.fold` table of a backend whose values take Python's operators.
+
+    Parameters
+    ----------
+    num, var
+        The value of a :class:`~verify.model.expr.Num` and of a :class:`~verify.model.expr.Var` node.
+    funcs
+        Function name -> function (see :func:`function_table`).
+
+    Returns
+    -------
+    dict
+        Node type -> operation: ``-a``, ``a + b``, ``a - b``, ``a * b``, ``a / b``, ``a ** k``,
+        ``funcs[name](a)``; callers override single entries (domain checks, ``a ** 0``).
+    """
+    return {
+        Num: num,
+        Var: var,
+        Neg: lambda x, a: -a,
+        Add: lambda x, a, b: a + b,
+        Sub: lambda x, a, b: a - b,
+        Mul: lambda x, a, b: a * b,
+        Div: lambda x, a, b: a / b,
+        Pow: lambda x, a: a**x.exponent,
+        Call: lambda x, a: funcs[x.func](a),
+    }
+
+
+def _lookup(env: Mapping[str, Any]) -> Callable[[Var], Any]:
+    def var(x: Var) -> Any:
+        if x.name not in env:
+            raise _missing(x.name)
+        return env[x.name]
+
+    return var
+
+
 # --------------------------------------------------------------------------------------------
 # numpy
 # --------------------------------------------------------------------------------------------
-_NP_FUNCS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "sin": np.sin,
-    "cos": np.cos,
-    "tan": np.tan,
-    "asin": np.arcsin,
-    "acos": np.arccos,
-    "atan": np.arctan,
-    "sqrt": np.sqrt,
-    "exp": np.exp,
-    "log": np.log,
-    "sec": lambda x: 1.0 / np.cos(x),
-}
+_NP_FUNCS: dict[str, Callable[[np.ndarray], np.ndarray]] = function_table(np, asin="arcsin", acos="arccos")
 
 
 def _np_domain_violation(func: str, a: np.ndarray) -> np.ndarray:
@@ -102,8 +154,6 @@ def eval_numpy(e: Expr, env: Mapping[str, Any], *, check: bool = True) -> np.nda
     numpy.ndarray
         The values, with the broadcast shape of the variables used (a 0-d array for a constant).
     """
-    memo: dict[int, np.ndarray] = {}
-
     def fail(x: Expr, what: str, bad: np.ndarray, arg: np.ndarray) -> ExprDomainError:
         idx = np.unravel_index(int(np.argmax(bad)), np.shape(bad)) if np.ndim(bad) else ()
         val = np.asarray(arg)[idx] if np.ndim(arg) else arg
@@ -112,49 +162,31 @@ def eval_numpy(e: Expr, env: Mapping[str, Any], *, check: bool = True) -> np.nda
             f"{short(x)}: {what} (value {float(val)!r}){where}", subexpression=short(x), certain=True
         )
 
-    def go(x: Expr) -> np.ndarray:
-        key = id(x)
-        if key in memo:
-            return memo[key]
-        out: np.ndarray
-        if isinstance(x, Num):
-            out = np.asarray(float(x.value))
-        elif isinstance(x, Var):
-            if x.name not in env:
-                raise _missing(x.name)
-            out = np.asarray(env[x.name], dtype=float)
-        elif isinstance(x, Neg):
-            out = -go(x.arg)
-        elif isinstance(x, Add):
-            out = go(x.left) + go(x.right)
-        elif isinstance(x, Sub):
-            out = go(x.left) - go(x.right)
-        elif isinstance(x, Mul):
-            out = go(x.left) * go(x.right)
-        elif isinstance(x, Div):
-            a, b = go(x.left), go(x.right)
-            if check and np.any(b == 0):
+    lookup = _lookup(env)
+    ops = arithmetic_ops(lambda x: np.asarray(float(x.value)), lambda x: np.asarray(lookup(x), dtype=float), _NP_FUNCS)
+    after: Callable[[Expr, np.ndarray], None] | None = None
+    if check:
+        def div(x: Div, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            if np.any(b == 0):
                 raise fail(x, "division by zero", b == 0, b)
-            out = a / b
-        elif isinstance(x, Pow):
-            out = go(x.base) ** x.exponent
-        elif isinstance(x, Call):
-            a = go(x.arg)
-            if check:
-                bad = _np_domain_violation(x.func, a)
-                if np.any(bad):
-                    raise fail(x, f"argument outside the domain of {x.func}", bad, a)
-            out = _NP_FUNCS[x.func](a)
-        else:
-            raise TypeError(f"not an expression: {x!r}")
-        if check and not np.all(np.isfinite(out)):
-            bad = ~np.isfinite(out)
-            raise fail(x, "non-finite value", bad, out)
-        memo[key] = out
-        return out
+            return a / b
+
+        def call(x: Call, a: np.ndarray) -> np.ndarray:
+            bad = _np_domain_violation(x.func, a)
+            if np.any(bad):
+                raise fail(x, f"argument outside the domain of {x.func}", bad, a)
+            return _NP_FUNCS[x.func](a)
+
+        def finite(x: Expr, out: np.ndarray) -> None:
+            if not np.all(np.isfinite(out)):
+                bad = ~np.isfinite(out)
+                raise fail(x, "non-finite value", bad, out)
+
+        ops.update({Div: div, Call: call})
+        after = finite
 
     with np.errstate(all="ignore"):
-        return go(e)
+        return fold(e, ops, after=after)
 
 
 # --------------------------------------------------------------------------------------------
@@ -169,53 +201,40 @@ def eval_interval(e: Expr, env: Mapping[str, Interval]) -> Interval:
         If some subexpression may be undefined on the box (see the module docstring), or its
         enclosure is not finite. ``certain`` is set when it is undefined on the whole box.
     """
-    memo: dict[int, Interval] = {}
-
     def fail(x: Expr, what: str, arg: Interval, certain: bool) -> ExprDomainError:
         return ExprDomainError(
             f"{short(x)}: {what} (enclosure {arg!r})", subexpression=short(x), certain=certain
         )
 
-    def go(x: Expr) -> Interval:
-        key = id(x)
-        if key in memo:
-            return memo[key]
-        out: Interval
-        if isinstance(x, Num):
-            out = iv.constant(x.value, ctx.prec)
-        elif isinstance(x, Var):
-            if x.name not in env:
-                raise _missing(x.name)
-            out = env[x.name]
-            if not isinstance(out, Interval):
-                raise InputError(f"variable '{x.name}': expected an Interval, found {type(out).__name__}")
-        elif isinstance(x, Neg):
-            out = iv.neg(go(x.arg))
-        elif isinstance(x, Add):
-            out = iv.add(go(x.left), go(x.right))
-        elif isinstance(x, Sub):
-            out = iv.sub(go(x.left), go(x.right))
-        elif isinstance(x, Mul):
-            a = go(x.left)
-            out = iv.pow_int(a, 2) if x.left == x.right else iv.mul(a, go(x.right))
-        elif isinstance(x, Div):
-            a, b = go(x.left), go(x.right)
-            if b.contains_zero():
-                exact_zero = bool(b.lo == 0 and b.hi == 0)
-                raise fail(x, "division by an interval that may contain 0", b, exact_zero)
-            out = iv.div(a, b)
-        elif isinstance(x, Pow):
-            out = iv.pow_int(go(x.base), x.exponent)
-        elif isinstance(x, Call):
-            out = _call_interval(x, go(x.arg), fail)
-        else:
-            raise TypeError(f"not an expression: {x!r}")
-        if not out.is_finite():
-            raise fail(x, "non-finite enclosure", out, False)
-        memo[key] = out
+    def var(x: Var) -> Interval:
+        out = lookup(x)
+        if not isinstance(out, Interval):
+            raise InputError(f"variable '{x.name}': expected an Interval, found {type(out).__name__}")
         return out
 
-    return go(e)
+    def div(x: Div, a: Interval, b: Interval) -> Interval:
+        if b.contains_zero():
+            exact_zero = bool(b.lo == 0 and b.hi == 0)
+            raise fail(x, "division by an interval that may contain 0", b, exact_zero)
+        return iv.div(a, b)
+
+    def finite(x: Expr, out: Interval) -> None:
+        if not out.is_finite():
+            raise fail(x, "non-finite enclosure", out, False)
+
+    lookup = _lookup(env)
+    ops: dict[type, Callable[..., Interval]] = {
+        Num: lambda x: iv.constant(x.value, ctx.prec),
+        Var: var,
+        Neg: lambda x, a: iv.neg(a),
+        Add: lambda x, a, b: iv.add(a, b),
+        Sub: lambda x, a, b: iv.sub(a, b),
+        Mul: lambda x, a, b: iv.pow_int(a, 2) if x.left == x.right else iv.mul(a, b),
+        Div: div,
+        Pow: lambda x, a: iv.pow_int(a, x.exponent),
+        Call: lambda x, a: _call_interval(x, a, fail),
+    }
+    return fold(e, ops, after=finite)
 
 
 def _call_interval(x: Call, a: Interval, fail: Callable[[Expr, str, Interval, bool], ExprDomainError]) -> Interval:
@@ -256,51 +275,9 @@ def eval_torch(e: Expr, env: Mapping[str, torch.Tensor]) -> torch.Tensor:
     """
     import torch
 
-    funcs: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
-        "sin": torch.sin,
-        "cos": torch.cos,
-        "tan": torch.tan,
-        "asin": torch.asin,
-        "acos": torch.acos,
-        "atan": torch.atan,
-        "sqrt": torch.sqrt,
-        "exp": torch.exp,
-        "log": torch.log,
-        "sec": lambda t: 1.0 / torch.cos(t),
-    }
     ref = next(iter(env.values()), None)
     dtype = ref.dtype if ref is not None else torch.float64
     device = ref.device if ref is not None else None
-    memo: dict[int, torch.Tensor] = {}
-
-    def go(x: Expr) -> torch.Tensor:
-        key = id(x)
-        if key in memo:
-            return memo[key]
-        out: torch.Tensor
-        if isinstance(x, Num):
-            out = torch.tensor(float(x.value), dtype=dtype, device=device)
-        elif isinstance(x, Var):
-            if x.name not in env:
-                raise _missing(x.name)
-            out = env[x.name]
-        elif isinstance(x, Neg):
-            out = -go(x.arg)
-        elif isinstance(x, Add):
-            out = go(x.left) + go(x.right)
-        elif isinstance(x, Sub):
-            out = go(x.left) - go(x.right)
-        elif isinstance(x, Mul):
-            out = go(x.left) * go(x.right)
-        elif isinstance(x, Div):
-            out = go(x.left) / go(x.right)
-        elif isinstance(x, Pow):
-            out = go(x.base) ** x.exponent
-        elif isinstance(x, Call):
-            out = funcs[x.func](go(x.arg))
-        else:
-            raise TypeError(f"not an expression: {x!r}")
-        memo[key] = out
-        return out
-
-    return go(e)
+    ops = arithmetic_ops(lambda x: torch.tensor(float(x.value), dtype=dtype, device=device), _lookup(env),
+                         function_table(torch))
+    return fold(e, ops)

@@ -20,7 +20,10 @@ The tree
 --------
 Frozen dataclasses: :class:`Num` (a non-negative terminating decimal), :class:`Var`,
 :class:`Neg`, :class:`Add`, :class:`Sub`, :class:`Mul`, :class:`Div`, :class:`Pow` (integer
-exponent) and :class:`Call`. :func:`to_string` prints a tree back in the grammar with the minimal
+exponent) and :class:`Call`. :func:`fold` is the one walk over a tree (a table of per-node
+operations: printing, substitution, differentiation here, the numpy / interval / torch evaluators
+of :mod:`verify.model.evaluate`, the code generator of :mod:`verify.control.codegen`).
+:func:`to_string` prints a tree back in the grammar with the minimal
 parentheses such that ``parse(to_string(e)) == e`` (structural equality). Rationals that are not
 terminating decimals are represented as ``Div(Num(p), Num(q))`` (see :func:`num`).
 
@@ -40,6 +43,7 @@ import re
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TypeVar
 
 from verify.errors import InputError
 from verify.numeric.exact import is_terminating, decimal_string, exact_string
@@ -70,8 +74,17 @@ def _clip(text: str) -> str:
 # --------------------------------------------------------------------------------------------
 # Tree
 # --------------------------------------------------------------------------------------------
+class _Node:
+    """A node prints in the grammar (:func:`to_string`)."""
+
+    __slots__ = ()
+
+    def __str__(self) -> str:
+        return to_string(self)  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True)
-class Num:
+class Num(_Node):
     """A non-negative terminating decimal constant (negative constants are ``Neg(Num(..))``)."""
 
     value: Fraction
@@ -82,76 +95,56 @@ class Num:
         if v < 0 or not is_terminating(v):
             raise ValueError(f"Num holds non-negative terminating decimals only, got {v}")
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Var:
+class Var(_Node):
     """A named variable (or, before substitution, a parameter or definition name)."""
 
     name: str
 
-    def __str__(self) -> str:
-        return self.name
 
 
 @dataclass(frozen=True)
-class Neg:
+class Neg(_Node):
     """Unary minus."""
 
     arg: Expr
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Add:
+class Add(_Node):
     """The sum ``left + right``."""
 
     left: Expr
     right: Expr
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Sub:
+class Sub(_Node):
     """The difference ``left - right``."""
 
     left: Expr
     right: Expr
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Mul:
+class Mul(_Node):
     """The product ``left * right``."""
 
     left: Expr
     right: Expr
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Div:
+class Div(_Node):
     """The quotient ``left / right``."""
 
     left: Expr
     right: Expr
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Pow:
+class Pow(_Node):
     """``base ** exponent`` with a non-negative integer exponent."""
 
     base: Expr
@@ -161,12 +154,9 @@ class Pow:
         if isinstance(self.exponent, bool) or not isinstance(self.exponent, int) or self.exponent < 0:
             raise ValueError(f"Pow exponent must be a non-negative int, got {self.exponent!r}")
 
-    def __str__(self) -> str:
-        return to_string(self)
-
 
 @dataclass(frozen=True)
-class Call:
+class Call(_Node):
     """``func(arg)`` with ``func`` one of :data:`FUNCTIONS`."""
 
     func: str
@@ -175,9 +165,6 @@ class Call:
     def __post_init__(self) -> None:
         if self.func not in FUNCTIONS:
             raise ValueError(f"unknown function {self.func!r}")
-
-    def __str__(self) -> str:
-        return to_string(self)
 
 
 Expr = Num | Var | Neg | Add | Sub | Mul | Div | Pow | Call
@@ -332,30 +319,29 @@ def _prec(e: Expr) -> int:
     return _PREC.get(type(e), _ATOM)
 
 
+def _print_binary(e: Expr, left: str, right: str) -> str:
+    p = _PREC[type(e)]
+    if _prec(e.left) < p:  # type: ignore[union-attr]
+        left = f"({left})"
+    if _prec(e.right) <= p:  # type: ignore[union-attr]  # left-associative: equal precedence on the right needs ()
+        right = f"({right})"
+    return f"{left} {_OP_SYMBOL[type(e)]} {right}"
+
+
+# Operand of unary minus: anything binding at least as tightly (Neg, Pow, atoms).
+_PRINT: dict[type, Callable[..., str]] = {
+    Num: lambda e: decimal_string(e.value),
+    Var: lambda e: e.name,
+    Call: lambda e, a: f"{e.func}({a})",
+    Neg: lambda e, a: "-" + (a if _prec(e.arg) >= _PREC[Neg] else f"({a})"),
+    Pow: lambda e, b: (b if _prec(e.base) == _ATOM else f"({b})") + f"**{e.exponent}",
+    **{t: _print_binary for t in Binary},
+}
+
+
 def to_string(e: Expr) -> str:
     """Print ``e`` in the grammar, with the parentheses needed for ``parse(to_string(e)) == e``."""
-    if isinstance(e, Num):
-        return decimal_string(e.value)
-    if isinstance(e, Var):
-        return e.name
-    if isinstance(e, Call):
-        return f"{e.func}({to_string(e.arg)})"
-    if isinstance(e, Neg):
-        inner = to_string(e.arg)
-        # Operand of unary minus: anything binding at least as tightly (Neg, Pow, atoms).
-        return "-" + (inner if _prec(e.arg) >= _PREC[Neg] else f"({inner})")
-    if isinstance(e, Pow):
-        inner = to_string(e.base)
-        return (inner if _prec(e.base) == _ATOM else f"({inner})") + f"**{e.exponent}"
-    if isinstance(e, Binary):
-        p = _PREC[type(e)]
-        left, right = to_string(e.left), to_string(e.right)
-        if _prec(e.left) < p:
-            left = f"({left})"
-        if _prec(e.right) <= p:  # left-associative operators: equal precedence on the right needs ()
-            right = f"({right})"
-        return f"{left} {_OP_SYMBOL[type(e)]} {right}"
-    raise TypeError(f"not an expression: {e!r}")
+    return fold(e, _PRINT)
 
 
 def short(e: Expr, limit: int = 100) -> str:
@@ -380,13 +366,63 @@ def children(e: Expr) -> tuple[Expr, ...]:
     tuple of Expr
         Operands in order (empty for a number or a variable).
     """
-    if isinstance(e, Binary):
-        return (e.left, e.right)
-    if isinstance(e, (Neg, Call)):
-        return (e.arg,)
-    if isinstance(e, Pow):
-        return (e.base,)
-    return ()
+    return tuple(getattr(e, f) for f in _OPERANDS.get(type(e), ()))
+
+
+_T = TypeVar("_T")
+
+
+def fold(e: Expr, ops: Mapping[type, Callable[..., _T]], *, after: Callable[[Expr, _T], None] | None = None) -> _T:
+    """The one walk over an expression tree: every evaluator, printer and transformer is a table.
+
+    Each distinct node (by identity: a shared subtree is visited once) is visited after its
+    children, left operand before right: the order of a recursive evaluator that memoises by
+    ``id`` (the depth of a tree is bounded by :func:`check_limits`).
+
+    Parameters
+    ----------
+    e
+        The expression.
+    ops
+        The backend: node type -> ``op(node, *child_values)``, the child values in the order of
+        :func:`children` (``op(node)`` for :class:`Num` and :class:`Var`).
+    after
+        Called as ``after(node, value)`` once a node's value is computed (e.g. a finiteness check
+        that raises).
+
+    Returns
+    -------
+    object
+        The value of ``e`` (what ``ops`` computes at the root).
+
+    Raises
+    ------
+    TypeError
+        On a node that is not an expression of the grammar (or has no entry in ``ops``).
+    """
+    memo: dict[int, _T] = {}
+
+    def go(x: Expr) -> _T:
+        key = id(x)
+        if key in memo:
+            return memo[key]
+        op = ops.get(type(x))
+        if op is None:
+            raise TypeError(f"not an expression: {x!r}")
+        out = op(x, *[go(getattr(x, f)) for f in _OPERANDS[type(x)]])
+        if after is not None:
+            after(x, out)
+        memo[key] = out
+        return out
+
+    return go(e)
+
+
+#: Node type -> the fields holding its operands, in order (what :func:`children` returns).
+_OPERANDS: dict[type, tuple[str, ...]] = {
+    Num: (), Var: (), Neg: ("arg",), Call: ("arg",), Pow: ("base",),
+    Add: ("left", "right"), Sub: ("left", "right"), Mul: ("left", "right"), Div: ("left", "right"),
+}
 
 
 def free_vars(e: Expr) -> frozenset[str]:
@@ -450,35 +486,18 @@ def substitute(e: Expr, mapping: Mapping[str, Expr]) -> Expr:
     """Replace every ``Var(name)`` with ``name`` in ``mapping`` by ``mapping[name]`` (simultaneously,
     not recursively). Unchanged subtrees are returned as the same objects, and replacements are
     shared, not copied, so evaluators that memoise by node identity evaluate them once."""
-    memo: dict[int, Expr] = {}
+    return fold(e, {**_REBUILD, Var: lambda x: mapping.get(x.name, x)})
 
-    def go(x: Expr) -> Expr:
-        key = id(x)
-        if key in memo:
-            return memo[key]
-        out: Expr
-        if isinstance(x, Var):
-            out = mapping.get(x.name, x)
-        elif isinstance(x, Num):
-            out = x
-        elif isinstance(x, Binary):
-            a, b = go(x.left), go(x.right)
-            out = x if (a is x.left and b is x.right) else type(x)(a, b)
-        elif isinstance(x, Neg):
-            a = go(x.arg)
-            out = x if a is x.arg else Neg(a)
-        elif isinstance(x, Pow):
-            a = go(x.base)
-            out = x if a is x.base else Pow(a, x.exponent)
-        elif isinstance(x, Call):
-            a = go(x.arg)
-            out = x if a is x.arg else Call(x.func, a)
-        else:
-            raise TypeError(f"not an expression: {x!r}")
-        memo[key] = out
-        return out
 
-    return go(e)
+# The node again when its children are the same objects, else a new node with the new children.
+_REBUILD: dict[type, Callable[..., Expr]] = {
+    Num: lambda x: x,
+    Var: lambda x: x,
+    Neg: lambda x, a: x if a is x.arg else Neg(a),
+    Pow: lambda x, a: x if a is x.base else Pow(a, x.exponent),
+    Call: lambda x, a: x if a is x.arg else Call(x.func, a),
+    **{t: (lambda x, a, b: x if (a is x.left and b is x.right) else type(x)(a, b)) for t in Binary},
+}
 
 
 def inline_definitions(definitions: Mapping[str, Expr], *, where: str = "definitions") -> dict[str, Expr]:
@@ -740,49 +759,27 @@ def diff(e: Expr, var: str) -> Expr:
     ``acos' = -1/sqrt(1 - a**2)``, ``atan' = 1/(1 + a**2)``, ``sqrt' = 1/(2 sqrt)``,
     ``exp' = exp``, ``log' = 1/a``, ``sec' = sec tan``; each times the inner derivative.
     """
-    memo: dict[int, Expr] = {}
+    return fold(e, {**_DIFF, Var: lambda x: ONE if x.name == var else ZERO})
 
-    def d(x: Expr) -> Expr:
-        key = id(x)
-        if key in memo:
-            return memo[key]
-        out: Expr
-        if isinstance(x, Num):
-            out = ZERO
-        elif isinstance(x, Var):
-            out = ONE if x.name == var else ZERO
-        elif isinstance(x, Neg):
-            out = neg(d(x.arg))
-        elif isinstance(x, Add):
-            out = add(d(x.left), d(x.right))
-        elif isinstance(x, Sub):
-            out = sub(d(x.left), d(x.right))
-        elif isinstance(x, Mul):
-            out = add(mul(d(x.left), x.right), mul(x.left, d(x.right)))
-        elif isinstance(x, Div):
-            da, db = d(x.left), d(x.right)
-            if is_zero(db):
-                out = div(da, x.right)
-            else:
-                out = div(sub(mul(da, x.right), mul(x.left, db)), power(x.right, 2))
-        elif isinstance(x, Pow):
-            db = d(x.base)
-            if x.exponent == 0 or is_zero(db):
-                out = ZERO
-            else:
-                out = mul(mul(num(x.exponent), power(x.base, x.exponent - 1)), db)
-        elif isinstance(x, Call):
-            da = d(x.arg)
-            if is_zero(da):
-                out = ZERO
-            else:
-                out = mul(_outer_derivative(x), da)
-        else:
-            raise TypeError(f"not an expression: {x!r}")
-        memo[key] = out
-        return out
 
-    return d(e)
+def _diff_div(x: Div, da: Expr, db: Expr) -> Expr:
+    if is_zero(db):
+        return div(da, x.right)
+    return div(sub(mul(da, x.right), mul(x.left, db)), power(x.right, 2))
+
+
+# Node, derivatives of its children -> derivative of the node (Var depends on the variable).
+_DIFF: dict[type, Callable[..., Expr]] = {
+    Num: lambda x: ZERO,
+    Neg: lambda x, da: neg(da),
+    Add: lambda x, da, db: add(da, db),
+    Sub: lambda x, da, db: sub(da, db),
+    Mul: lambda x, da, db: add(mul(da, x.right), mul(x.left, db)),
+    Div: _diff_div,
+    Pow: lambda x, db: ZERO if x.exponent == 0 or is_zero(db)
+    else mul(mul(num(x.exponent), power(x.base, x.exponent - 1)), db),
+    Call: lambda x, da: ZERO if is_zero(da) else mul(_outer_derivative(x), da),
+}
 
 
 def _outer_derivative(c: Call) -> Expr:

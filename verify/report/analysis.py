@@ -113,16 +113,10 @@ def kernel_verdict(text: str, where: str = "certificate") -> dict[str, Any]:
     Raises :class:`~verify.errors.CertificateRejected` when a link fails (exit 1) and
     :class:`~verify.errors.InputError` when the text cannot be read as a certificate (exit 2): no
     report is ever written for a certificate the kernel rejects."""
-    from verify.check import CheckFailure, check_certificate, load_exact
-    from verify.errors import CertificateRejected, InputError
+    from verify.certify.certificate import check_text
 
     t0 = time.perf_counter()
-    try:
-        res = check_certificate(load_exact(text, where))
-    except CheckFailure as exc:
-        if exc.link == "structure":
-            raise InputError(f"{where}: {exc}") from None
-        raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+    res = check_text(text, where)
     return report_verdict(res, time.perf_counter() - t0)
 
 

@@ -50,6 +50,34 @@ class Skip(Exception):
     """The figure does not apply to this subject (the message says why)."""
 
 
+#: The parameters, return value and exception every ``fig_*`` function shares (added to its docstring).
+_FIGURE_DOC = """
+    Parameters
+    ----------
+    subject
+        The certificate (or audit) read into plain objects.
+    an
+        The report's computations on it.
+    path
+        The PNG file to write.
+
+    Returns
+    -------
+    str
+        The figure's caption.
+
+    Raises
+    ------
+    Skip
+        When the figure does not apply to this subject (the message says why).
+    """
+
+
+def _figure_doc(func: Any) -> Any:
+    func.__doc__ = f"{func.__doc__}\n{_FIGURE_DOC}"
+    return func
+
+
 def _color(i: int) -> str:
     return COLORS[i % len(COLORS)]
 
@@ -62,6 +90,11 @@ def _figure(w: float, h: float) -> Any:
 
 def _save(fig: Any, path: Path) -> None:
     fig.savefig(path, format="png", metadata={"Software": None})
+
+
+def _label_z(ax: Any, a: int, b: int) -> None:
+    ax.set_xlabel(f"z{a + 1}")
+    ax.set_ylabel(f"z{b + 1}")
 
 
 def _names(subject: Subject) -> tuple[str, ...]:
@@ -103,28 +136,9 @@ def _poly(ax: Any, poly: np.ndarray, **kw: Any) -> None:
 # ------------------------------------------------------------------------------------------------
 # Fig. IllusAircraftCellEnum: the network against phi_u, and the tightened set V~
 # ------------------------------------------------------------------------------------------------
+@_figure_doc
 def fig_network(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the network's output over the workspace against the input bound (``fig_network.png``).
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the network's output over the workspace against the input bound (``fig_network.png``)."""
     net = subject.network
     if net is None:
         raise Skip("direct certificate: no network")
@@ -268,28 +282,9 @@ def _facet_kind(label: str) -> tuple[str, str]:
     return "other", "#8C8C8C"
 
 
+@_figure_doc
 def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the set Z_K (where the network bound holds) with the certified ellipsoid E(P, level) inside it.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the set Z_K (where the network bound holds) with the certified ellipsoid E(P, level) inside it."""
     if subject.gain is None or an.zk is None:
         raise Skip(an.skipped.get("zk", "no gain"))
     n = subject.gain.n
@@ -385,28 +380,9 @@ def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
             "is attained (level_upper). Paper Fig. Quad1DBall.")
 
 
+@_figure_doc
 def fig_zk_slices(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw slices of a 3-D Z_K with the certified ellipsoid, through its touching point.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw slices of a 3-D Z_K with the certified ellipsoid, through its touching point."""
     if subject.gain is None or an.zk is None:
         raise Skip(an.skipped.get("zk", "no gain"))
     n = subject.gain.n
@@ -434,8 +410,7 @@ def fig_zk_slices(subject: Subject, an: Analysis, path: Path) -> str:
             ax.plot(zstar[axes[0]], zstar[axes[1]], "k*", markersize=9)
         ax.set_xlim(lo2[0], hi2[0])
         ax.set_ylim(lo2[1], hi2[1])
-        ax.set_xlabel(f"z{axes[0] + 1}")
-        ax.set_ylabel(f"z{axes[1] + 1}")
+        _label_z(ax, axes[0], axes[1])
         ax.set_title(f"slice z{k + 1} = {through[k]:.4g}")
     _save(fig, path)
     where = (f"the touch point (star) scaled by {1 - SLICE_INSET:g} (just inside)" if zstar is not None
@@ -447,28 +422,9 @@ def fig_zk_slices(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Fig. InvarianceTest: trajectories in the original coordinates
 # ------------------------------------------------------------------------------------------------
+@_figure_doc
 def fig_invariance(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw closed-loop trajectories from the boundary of E(P, level) with V along them (invariance by simulation).
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw closed-loop trajectories from the boundary of E(P, level) with V along them (invariance by simulation)."""
     tr = an.trajectories
     if tr is None or subject.model is None or subject.gain is None:
         raise Skip(an.skipped.get("trajectories", an.skipped.get("invariance", "no gain or no system")))
@@ -557,28 +513,9 @@ def worst_leaf(subject: Subject) -> dict[str, Any] | None:
     return w
 
 
+@_figure_doc
 def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the error-bound box tree: its leaves in the two inputs where they are finest, and the depth histogram.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the error-bound box tree: its leaves in the two inputs where they are finest, and the depth histogram."""
     tree, net = subject.tree, subject.network
     if tree is None or net is None:
         raise Skip("no box tree (proof.epsilon_tree) in the certificate")
@@ -676,28 +613,9 @@ def _along(subject: Subject, direction: np.ndarray,
     return exact, netb, inside
 
 
+@_figure_doc
 def fig_tightness(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the certified level against the exact-constraint limit found by ray casting.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the certified level against the exact-constraint limit found by ray casting."""
     if an.ray is None or subject.gain is None or subject.level is None or subject.model is None:
         raise Skip(an.skipped.get("ray", "no gain or no system"))
     P = np.asarray(subject.gain.P)
@@ -748,28 +666,9 @@ def fig_tightness(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Fig. AirCraftMultigains: PI sets for several kappa
 # ------------------------------------------------------------------------------------------------
+@_figure_doc
 def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the certified ellipsoids of several gain presets in one plot.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the certified ellipsoids of several gain presets in one plot."""
     gl = an.multigains
     if not gl or subject.gain is None:
         raise Skip(an.skipped.get("multigains", "no gain"))
@@ -791,8 +690,7 @@ def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
             style = "-" if g.certified else "--"
             ax.plot(ell[:, 0], ell[:, 1], style, color=_color(k), linewidth=1.6 if g.certified else 1.1,
                     label=f"{g.label}{vol}" if p_i == 0 else None)
-        ax.set_xlabel(f"z{a + 1}")
-        ax.set_ylabel(f"z{b + 1}")
+        _label_z(ax, a, b)
         ax.set_title("E(P, level)" + ("" if n == 2 else f" projected on (z{a + 1}, z{b + 1})"))
         if p_i == 0:
             ax.legend(loc="best", fontsize=7)
@@ -805,28 +703,9 @@ def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Fig. CompareControllers (optional): simulations from `verify simulate`
 # ------------------------------------------------------------------------------------------------
+@_figure_doc
 def fig_controllers(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the simulated closed-loop runs of the controllers (states and input) from the simulations file.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the simulated closed-loop runs of the controllers (states and input) from the simulations file."""
     sims = an.simulations
     if not sims:
         raise Skip("no simulations file")
@@ -880,28 +759,9 @@ def _phi_ratio(subject: Subject, Z: np.ndarray) -> np.ndarray:
     return np.abs(u) / subject.u_bar
 
 
+@_figure_doc
 def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the direct method's certified ellipsoid against the exact input constraint on phi_u.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the direct method's certified ellipsoid against the exact input constraint on phi_u."""
     if not subject.direct:
         raise Skip("not a direct-method certificate")
     if subject.gain is None or subject.model is None or not subject.level:
@@ -931,8 +791,7 @@ def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
             ax.plot(ell[:, 0], ell[:, 1], color="#2F6B3A", linewidth=1.5)
         if zstar is not None:
             ax.plot(zstar[a], zstar[b], "k*", markersize=9, clip_on=False)
-        ax.set_xlabel(f"z{a + 1}")
-        ax.set_ylabel(f"z{b + 1}")
+        _label_z(ax, a, b)
         rest = [k for k in range(n) if k not in axes]
         ax.set_title("slice " + ", ".join(f"z{k + 1} = {through[k]:.4g}" for k in rest) if rest else "E(P, level)")
     _save(fig, path)
@@ -941,28 +800,9 @@ def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
             "from above (star, scaled by 0.99).")
 
 
+@_figure_doc
 def fig_direct_tree(subject: Subject, an: Analysis, path: Path) -> str:
-    """Draw the direct method's box tree: leaves inside and outside the admissible set.
-
-    Parameters
-    ----------
-    subject
-        The certificate (or audit) read into plain objects.
-    an
-        The report's computations on it.
-    path
-        The PNG file to write.
-
-    Returns
-    -------
-    str
-        The figure's caption.
-
-    Raises
-    ------
-    Skip
-        When the figure does not apply to this subject (the message says why).
-    """
+    """Draw the direct method's box tree: leaves inside and outside the admissible set."""
     tree = subject.direct_tree
     if tree is None or subject.gain is None:
         raise Skip("no direct tree (proof.direct_tree) in the certificate")
@@ -1001,8 +841,7 @@ def fig_direct_tree(subject: Subject, an: Analysis, path: Path) -> str:
             P, float(subject.level or 0.0))
         if len(ell):
             ax2.plot(ell[:, 0], ell[:, 1], color="#C44E52", linewidth=1.2)
-        ax2.set_xlabel(f"z{i + 1}")
-        ax2.set_ylabel(f"z{j + 1}")
+        _label_z(ax2, i, j)
         ax2.set_title("where the inside leaves are (projected)")
     _save(fig, path)
     return ("The direct proof at a glance: the root box around E(P, level) is bisected until every leaf is either "

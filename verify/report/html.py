@@ -34,19 +34,27 @@ nav a { margin-right: 1em; } .muted { color: #666; font-size: 0.9em; }
 """
 
 
-def esc(x: Any) -> str:
-    """HTML-escape ``str(x)`` (quotes included).
-
+#: The parameters and return value every ``*_section(subject, an)`` function shares (added to its docstring).
+_SECTION_DOC = """
     Parameters
     ----------
-    x
-        Any value.
+    subject, an
+        The report subject and its analysis.
 
     Returns
     -------
     str
-        Text safe inside an element or an attribute.
+        An HTML fragment (empty when the section does not apply).
     """
+
+
+def _section_doc(func: Any) -> Any:
+    func.__doc__ = f"{func.__doc__}\n{_SECTION_DOC}"
+    return func
+
+
+def esc(x: Any) -> str:
+    """HTML-escape ``str(x)`` for any value ``x`` (quotes included): text safe inside an element or an attribute."""
     return html.escape(str(x), quote=True)
 
 
@@ -85,19 +93,37 @@ def table(rows: Iterable[Sequence[Any]], header: Sequence[str] | None = None, *,
     return "\n".join(out)
 
 
+def _section(ident: str, title: str, body: str) -> str:
+    return f'<section id="{ident}"><h2>{title}</h2>{body}</section>'
+
+
+#: Title and introduction of the sections that are one paragraph and one table, by section id.
+_TABLE_SECTIONS = {
+    "direct-proof": ("The direct proof at a glance",
+                     "The certificate's <code>proof.direct_tree</code> bisects a root box containing E(P, level); the "
+                     "kernel closes each leaf as outside the ellipsoid (exact tangent-plane bound) or inside the "
+                     "admissible set (arb enclosure of phi_u(z, Kz) within ±u_bar)."),
+    "epsilon-proof": ("The error-bound proof at a glance",
+                      "The certificate's <code>proof.epsilon_tree</code> bisects the workspace at midpoints; on every "
+                      "leaf box the kernel re-evaluates a rigorous mean-value enclosure of |phi_u/u_scale − N| (arb "
+                      "balls, exact network weights) and checks it against ε."),
+    "tightness": ("Tightness",
+                  "How much of the exact constraint |phi_u(z, Kz)| ≤ u_bar the certified ellipsoid uses: the level "
+                  "against the largest level for which E(P, c) satisfies the exact constraint (by ray casting on "
+                  "phi_u, no network, no workspace)."),
+    "invariance-summary": ("Invariance simulation",
+                           "The true nonlinear closed loop under μ_K from states sampled in X_K (a consistency check "
+                           "of the maps and the level, not a proof)."),
+}
+
+
+def _table_section(ident: str, rows: Iterable[Sequence[Any]]) -> str:
+    title, intro = _TABLE_SECTIONS[ident]
+    return _section(ident, title, f"<p>{intro}</p>" + table(rows))
+
+
 def matrix_html(M: Any) -> str:
-    """A matrix as an HTML table of numbers (8 significant digits).
-
-    Parameters
-    ----------
-    M
-        Rows of numbers.
-
-    Returns
-    -------
-    str
-        A ``<table>`` element.
-    """
+    """The matrix ``M`` (rows of numbers) as a ``<table>`` element of numbers (8 significant digits)."""
     rows = [[esc(fmt(v, 8)) for v in r] for r in M]
     return "<table>" + "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
 
@@ -133,19 +159,9 @@ def informational(cert: Mapping[str, Any], key: str) -> Mapping[str, Any] | None
     return None
 
 
+@_section_doc
 def summary_section(subject: Subject, an: Analysis) -> str:
-    """The HTML of the summary section: model, network, gain, workspace, epsilon, level and their sources.
-
-    Parameters
-    ----------
-    subject, an
-        The report subject and its analysis.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the summary section: model, network, gain, workspace, epsilon, level and their sources."""
     rows: list[tuple[str, str]] = []
     m = subject.model
     net = subject.network
@@ -230,7 +246,7 @@ def _summary_rest(subject: Subject, an: Analysis, rows: list[tuple[str, str]]) -
     if subject.status is not None:
         rows.append(("Status (the kernel's verdict)", f"<code>{esc(subject.status)}</code>"
                      + (f" ({esc(subject.cert.get('reason'))})" if subject.cert.get("reason") else "")))
-    return '<section id="summary"><h2>Summary</h2>' + table(rows, raw=True) + "</section>"
+    return _section("summary", "Summary", table(rows, raw=True))
 
 
 def _neuron_list(pairs: Sequence[tuple[int, int]]) -> str:
@@ -272,25 +288,12 @@ def direct_section(subject: Subject) -> str:
     if subject.direct_root is not None:
         lo, hi = subject.direct_root
         rows.append(("root box", ", ".join(f"z{i + 1} ∈ [{fmt(a)}, {fmt(b)}]" for i, (a, b) in enumerate(zip(lo, hi)))))
-    return ('<section id="direct-proof"><h2>The direct proof at a glance</h2>'
-            "<p>The certificate's <code>proof.direct_tree</code> bisects a root box containing E(P, level); the kernel "
-            "closes each leaf as outside the ellipsoid (exact tangent-plane bound) or inside the admissible set (arb "
-            "enclosure of phi_u(z, Kz) within ±u_bar).</p>" + table(rows) + "</section>")
+    return _table_section("direct-proof", rows)
 
 
+@_section_doc
 def epsilon_section(subject: Subject, an: Analysis) -> str:
-    """The HTML of the error-bound proof at a glance: the box tree's leaves, depths and widths.
-
-    Parameters
-    ----------
-    subject, an
-        The report subject and its analysis.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the error-bound proof at a glance: the box tree's leaves, depths and widths."""
     tree = subject.tree
     if tree is None or subject.network is None:
         return ""
@@ -317,29 +320,16 @@ def epsilon_section(subject: Subject, an: Analysis) -> str:
     sp = subject.summary.get("second_pass_epsilon")
     if isinstance(sp, Mapping):
         rows.append(("second pass (MILP search)", f"{sp.get('status')}: {sp.get('reason')}"))
-    return ('<section id="epsilon-proof"><h2>The error-bound proof at a glance</h2>'
-            "<p>The certificate's <code>proof.epsilon_tree</code> bisects the workspace at midpoints; on every leaf box "
-            "the kernel re-evaluates a rigorous mean-value enclosure of |phi_u/u_scale − N| (arb balls, exact "
-            "network weights) and checks it against ε.</p>" + table(rows) + "</section>")
+    return _table_section("epsilon-proof", rows)
 
 
+@_section_doc
 def tightness_section(subject: Subject, an: Analysis) -> str:
-    """The HTML of the tightness section: level / exact-constraint limit (ray cast).
-
-    Parameters
-    ----------
-    subject, an
-        The report subject and its analysis.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the tightness section: level / exact-constraint limit (ray cast)."""
     if an.ray is None or subject.level is None:
         why = an.skipped.get("ray")
-        return ('<section id="tightness"><h2>Tightness</h2><p class="muted">Not computed'
-                + (f": {esc(why)}" if why else "") + "</p></section>") if subject.gain is not None else ""
+        return _section("tightness", "Tightness", '<p class="muted">Not computed' + (f": {esc(why)}" if why else "")
+                        + "</p>") if subject.gain is not None else ""
     r = an.ray
     ratio = tightness(subject, an)
     rows = [
@@ -349,30 +339,18 @@ def tightness_section(subject: Subject, an: Analysis) -> str:
         ("limit point z", fmt(r.point.tolist(), 8)),
         ("tightness ratio level / limit", "—" if ratio is None else f"{ratio:.5f} (a lower estimate of the true ratio)"),
     ]
-    return ('<section id="tightness"><h2>Tightness</h2><p>How much of the exact constraint |phi_u(z, Kz)| ≤ u_bar the '
-            "certified ellipsoid uses: the level against the largest level for which E(P, c) satisfies the exact "
-            "constraint (by ray casting on phi_u, no network, no workspace).</p>" + table(rows) + "</section>")
+    return _table_section("tightness", rows)
 
 
+@_section_doc
 def invariance_section(subject: Subject, an: Analysis) -> str:
-    """The HTML of the invariance-simulation summary.
-
-    Parameters
-    ----------
-    subject, an
-        The report subject and its analysis.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the invariance-simulation summary."""
     rep = an.invariance
     if rep is None:
         why = an.skipped.get("invariance")
         if why is None or subject.gain is None:
             return ""
-        return f'<section id="invariance-summary"><h2>Invariance simulation</h2><p class="muted">Not run: {esc(why)}</p></section>'
+        return _section("invariance-summary", "Invariance simulation", f'<p class="muted">Not run: {esc(why)}</p>')
     rows = [
         ("initial states in X_K", f"{rep.samples} ({rep.boundary} on the boundary), all integrated nonlinearly"),
         ("horizon", f"{rep.t_final:g} s, {rep.grid_points} grid points, seed {list(rep.seeds)}"),
@@ -382,24 +360,12 @@ def invariance_section(subject: Subject, an: Analysis) -> str:
         ("largest deviation from the linear prediction", fmt(rep.max_linear_deviation, 3)),
         ("all within tolerance", "yes" if rep.all_ok else "NO"),
     ]
-    return ('<section id="invariance-summary"><h2>Invariance simulation</h2><p>The true nonlinear closed loop under '
-            "μ_K from states sampled in X_K (a consistency check of the maps and the level, not a proof).</p>"
-            + table(rows) + "</section>")
+    return _table_section("invariance-summary", rows)
 
 
+@_section_doc
 def multigains_section(subject: Subject, an: Analysis) -> str:
-    """The HTML of the comparison of gain presets (kappa, level, ellipsoid volume).
-
-    Parameters
-    ----------
-    subject, an
-        The report subject and its analysis.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the comparison of gain presets (kappa, level, ellipsoid volume)."""
     if not an.multigains:
         return ""
     rows = []
@@ -407,10 +373,10 @@ def multigains_section(subject: Subject, an: Analysis) -> str:
         rows.append((g.label, fmt(g.kappa), fmt(g.level, 8) if g.level is not None else f"— ({g.note})",
                      fmt(g.volume, 6), "certified" if g.certified else "QP optimum, not certified",
                      fmt([round(float(k), 6) for k in g.K])))
-    return ('<section id="multigains-table"><h2>PI sets for several decay rates</h2>'
-            + table(rows, ["gain", "κ", "level", "volume of E(P, level)", "status", "K"])
-            + '<p class="muted">To certify one of them: <code>verify certify MODEL --gain NAME</code> with an '
-              "<code>lmi</code> preset of that κ in the model's gains.toml.</p></section>")
+    return _section("multigains-table", "PI sets for several decay rates",
+                    table(rows, ["gain", "κ", "level", "volume of E(P, level)", "status", "K"])
+                    + '<p class="muted">To certify one of them: <code>verify certify MODEL --gain NAME</code> with an '
+                      "<code>lmi</code> preset of that κ in the model's gains.toml.</p>")
 
 
 def controllers_section(subject: Subject, an: Analysis, figure_html: str) -> str:
@@ -438,10 +404,10 @@ def controllers_section(subject: Subject, an: Analysis, figure_html: str) -> str
                      "no" if r.get("applicable", True) is False else "yes",
                      fmt(ms.get("max")), fmt(ms.get("mean")), fmt(r.get("constraint_ok")), fmt(r.get("converged")),
                      r.get("reason", "") or ""))
-    return ('<section id="controllers"><h2>Controller comparison</h2>'
-            f"<p class='muted'>From <code>{esc(_basename(sims['source']))}</code>.</p>"
-            + table(rows, ["controller", "case", "applicable", "max CT (ms)", "mean CT (ms)", "constraint ok",
-                           "converged", "note"]) + figure_html + "</section>")
+    return _section("controllers", "Controller comparison",
+                    f"<p class='muted'>From <code>{esc(_basename(sims['source']))}</code>.</p>"
+                    + table(rows, ["controller", "case", "applicable", "max CT (ms)", "mean CT (ms)", "constraint ok",
+                                   "converged", "note"]) + figure_html)
 
 
 def _basename(p: str) -> str:
@@ -485,7 +451,7 @@ def audit_section(audit: Mapping[str, Any] | None) -> str:
                                            f"ratio {fmt(lv.get('tightness_ratio'))}")))
     for w in audit.get("warnings", []):
         rows.append(("warning", str(w)))
-    return '<section id="audit"><h2>Audit</h2>' + table(rows) + "</section>"
+    return _section("audit", "Audit", table(rows))
 
 
 def versions_section(tools: Mapping[str, Any] | None) -> str:
@@ -511,25 +477,14 @@ def versions_section(tools: Mapping[str, Any] | None) -> str:
             rows.append((dist, "not installed"))
     if tools:
         rows.append(("certificate produced by", ", ".join(f"{k} {v}" for k, v in tools.items())))
-    return '<section id="versions"><h2>Tool and dependency versions</h2>' + table(rows, ["package", "version"]) + "</section>"
+    return _section("versions", "Tool and dependency versions", table(rows, ["package", "version"]))
 
 
 def reproduce_section(commands: Sequence[str]) -> str:
-    """The HTML of the commands that reproduce the report.
-
-    Parameters
-    ----------
-    commands
-        Shell command lines.
-
-    Returns
-    -------
-    str
-        An HTML fragment (empty when the section does not apply).
-    """
+    """The HTML of the shell command lines ``commands`` that reproduce the report (empty without any)."""
     if not commands:
         return ""
-    return ('<section id="reproduce"><h2>Reproduce</h2><pre>' + "\n".join(esc(c) for c in commands) + "</pre></section>")
+    return _section("reproduce", "Reproduce", "<pre>" + "\n".join(esc(c) for c in commands) + "</pre>")
 
 
 def notes_section(an: Analysis, figure_skips: Mapping[str, str]) -> str:
@@ -550,8 +505,7 @@ def notes_section(an: Analysis, figure_skips: Mapping[str, str]) -> str:
     items = [(k, v) for k, v in an.skipped.items()] + [(f"figure {k}", v) for k, v in figure_skips.items()]
     if not items:
         return ""
-    return ('<section id="notes"><h2>Not shown</h2><ul>' + "".join(f"<li><b>{esc(k)}</b>: {esc(v)}</li>" for k, v in items)
-            + "</ul></section>")
+    return _section("notes", "Not shown", "<ul>" + "".join(f"<li><b>{esc(k)}</b>: {esc(v)}</li>" for k, v in items) + "</ul>")
 
 
 def figure_html(name: str, title: str, caption: str) -> str:
