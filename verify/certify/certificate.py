@@ -165,10 +165,7 @@ def point_str(z: np.ndarray) -> list[str]:
 # ------------------------------------------------------------------------------------------------
 # reading a certificate for use: the kernel first, always
 # ------------------------------------------------------------------------------------------------
-_CHECKED: dict[tuple[str, str], tuple[bytes, dict[str, Any]]] = {}
-
-
-def check_text(text: str, where: str) -> Mapping[str, Any]:
+def check_text(text: str | bytes, where: str) -> Mapping[str, Any]:
     """Run the trusted kernel on a certificate's exact JSON text and return its verdict.
 
     Raises
@@ -185,8 +182,32 @@ def check_text(text: str, where: str) -> Mapping[str, Any]:
         return check_certificate(load_exact(text, where))
     except CheckFailure as exc:
         if exc.link == "structure":
-            raise InputError(f"{where}: {exc}") from None
+            msg = str(exc).split(": ", 1)[1]  # without the link name; the reader already names ``where``
+            raise InputError(msg if msg.startswith(where) else f"{where}: {msg}") from None
         raise CertificateRejected(f"{where}: rejected by the kernel: {exc}", link=exc.link) from None
+
+
+#: Verdicts of :func:`checked_text` by sha256 of the text, and how many it keeps (certificates are large).
+_CHECKED: dict[str, tuple[bytes, dict[str, Any]]] = {}
+_CHECKED_MAX = 16
+
+
+def checked_text(text: str | bytes, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:func:`check_text`, memoised per sha256 of the text (the kernel is deterministic, so the
+    same bytes give the same verdict; failures are not memoised). Returns ``(data, verdict)``: a
+    fresh plain-JSON parse of that text for every caller (nobody can alter what the next caller
+    receives) and a copy of the kernel's summary."""
+    import hashlib
+
+    raw = text.encode("utf-8") if isinstance(text, str) else text
+    key = hashlib.sha256(raw).hexdigest()
+    hit = _CHECKED.get(key)
+    if hit is None:
+        verdict = dict(check_text(raw, where))
+        if len(_CHECKED) >= _CHECKED_MAX:
+            _CHECKED.clear()
+        hit = _CHECKED[key] = (raw, verdict)
+    return json.loads(hit[0].decode("utf-8")), dict(hit[1])
 
 
 def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -206,13 +227,9 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     CertificateRejected
         The kernel rejects it (a link fails): exit 1; the message names the file and the link.
 
-    The verdict is memoised per (path, content hash) within the process: the kernel is
-    deterministic, so the same bytes give the same verdict.
+    The verdict is memoised per content hash within the process (:func:`checked_text`).
     """
-    import hashlib
-
-    from verify.check import CheckFailure, check_certificate, read_certificate_bytes
-    from verify.errors import CertificateRejected, InputError
+    from verify.errors import InputError
 
     p = Path(path)
     try:
@@ -221,17 +238,4 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
         raise InputError(f"{p}: is a directory, not a certificate file") from None
     except OSError as exc:
         raise InputError(f"{p}: cannot read the certificate ({exc.strerror or exc})") from None
-    key = (str(p.resolve()), hashlib.sha256(raw).hexdigest())
-    hit = _CHECKED.get(key)
-    if hit is None:
-        try:
-            exact_data = read_certificate_bytes(raw, str(p))
-            verdict = check_certificate(exact_data)
-        except CheckFailure as exc:
-            msg = str(exc).split(": ", 1)[1]
-            if exc.link == "structure":
-                raise InputError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
-            raise CertificateRejected(f"{p}: rejected by the kernel: {exc}", link=exc.link) from None
-        hit = _CHECKED[key] = (raw, verdict)
-    # a fresh parse for every caller: nobody can alter what the next caller receives
-    return json.loads(hit[0].decode("utf-8")), dict(hit[1])
+    return checked_text(raw, str(p))

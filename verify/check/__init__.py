@@ -9,12 +9,7 @@ as a certificate (exit 2); any other link means the mathematics does not hold (e
 
 from .kernel import CheckFailure, check_certificate, check_error_bound, load_exact
 
-__all__ = ["CheckFailure", "check_certificate", "check_error_bound", "load_exact", "read_certificate_bytes", "check_file"]
-
-
-def read_certificate_bytes(raw: bytes, where: str) -> object:
-    """Parse certificate bytes strictly (see :func:`load_exact`); ``where`` names the file."""
-    return load_exact(raw, where)
+__all__ = ["CheckFailure", "check_certificate", "check_error_bound", "load_exact", "check_file"]
 
 
 def check_file(path: str) -> dict:  # type: ignore[type-arg]

@@ -96,7 +96,7 @@ from .numbers import (
     quad,
     vec,
 )
-from .schema import FORMATS, NETWORK_KEYS, TOP_OPTIONAL, TOP_REQUIRED, keys, legacy
+from .schema import FORMAT_2, FORMATS, NETWORK_KEYS, TOP_OPTIONAL, TOP_REQUIRED, keys, legacy
 from .system import System
 
 __all__ = [
@@ -118,6 +118,14 @@ def _flat_index(name: str, n: int) -> int | None:
     if name.startswith("z") and name[1:].isdigit() and not name[1:].startswith("0") and 1 <= int(name[1:]) <= n:
         return int(name[1:]) - 1
     return None
+
+
+def _dimension(data: dict[str, Any]) -> int:
+    """n, the number of rows of ``A``, within the kernel's limit."""
+    n = len(data["A"]) if isinstance(data["A"], list) else 0
+    if not 1 <= n <= MAX_STATES:
+        raise CheckFailure("structure", f"A: expected an n x n matrix, 1 <= n <= {MAX_STATES}")
+    return n
 
 
 def _relabel(exc: CheckFailure, link: str, prefix: str) -> CheckFailure:
@@ -241,7 +249,7 @@ class _ErrorBoundClaim(ErrorBound):
         n = len(d["system"].get("flat") or []) if isinstance(d["system"], dict) else 0
         if n < 1:
             raise CheckFailure("structure", "system.flat: expected the flat coordinates")
-        self._load_error_bound(d, n=n, fmt="flatcert-certificate/2")
+        self._load_error_bound(d, n=n, fmt=FORMAT_2)
 
 
 def check_error_bound(data: Any) -> int:
@@ -260,10 +268,7 @@ class Certificate(ErrorBound):
         fmt = self._top(data)
         self.d = data
         self.fmt = fmt
-        self.n = len(data["A"]) if isinstance(data["A"], list) else 0
-        n = self.n
-        if not 1 <= n <= MAX_STATES:
-            raise CheckFailure("structure", f"A: expected an n x n matrix, 1 <= n <= {MAX_STATES}")
+        self.n = n = _dimension(data)
         self._load_gain(data, n)
         self._load_error_bound(data, n=n, fmt=fmt)
         self.level = num(data["level"], "level")
@@ -465,18 +470,27 @@ class Certificate(ErrorBound):
             cur = [nxt[r] for r in range(len(W))]
         return cur[j]
 
+    def error_at(self, point: Any, link: str, where: str, outside: str) -> arb:
+        """Enclosure of |phi_u/u_scale - N| at a rational point of the workspace (``outside`` is
+        the message when the point lies outside it); failures carry ``link``."""
+        x = vec(point, len(self.lo), where)
+        if any(not (l <= v <= h) for v, l, h in zip(x, self.lo, self.hi)):
+            raise CheckFailure(link, outside)
+        try:
+            v, _ = self.target([(t, t) for t in x], False)
+        except DomainFailure as exc:
+            raise _relabel(exc, link, f"{where}: phi_u undefined: ") from None
+        return abs(v - exact(self.net.forward(x)))
+
+    def inputs_of(self, z: list[Q]) -> list[Q]:
+        """The network inputs T z of a point z (exact)."""
+        return [sum((t * v for t, v in zip(row, z)), Q(0)) for row in self.T]
+
     def check_witnesses(self) -> None:
         """Link ``witnesses``: ``epsilon_lower`` / ``level_upper`` re-evaluate as claimed."""
         el = self.d["epsilon_lower"]
         if el is not None:
-            x = vec(el["point"], len(self.lo), "epsilon_lower.point")
-            if any(not (l <= v <= h) for v, l, h in zip(x, self.lo, self.hi)):
-                raise CheckFailure("witnesses", "epsilon_lower.point lies outside the workspace")
-            try:
-                v, _ = self.target([(t, t) for t in x], False)
-            except DomainFailure as exc:
-                raise _relabel(exc, "witnesses", "epsilon_lower.point: phi_u undefined: ") from None
-            err = abs(v - exact(self.net.forward(x)))
+            err = self.error_at(el["point"], "witnesses", "epsilon_lower.point", "epsilon_lower.point lies outside the workspace")
             if not err >= exact(num(el["value"], "epsilon_lower.value")):
                 raise CheckFailure("witnesses", "epsilon_lower.value is not attained at its point")
         lu = self.d["level_upper"]
@@ -485,11 +499,14 @@ class Certificate(ErrorBound):
             if quad(z, self.P) > num(lu["value"], "level_upper.value"):
                 raise CheckFailure("witnesses", "level_upper.point has z'Pz above level_upper.value")
             if not self.violates(z):
-                raise CheckFailure("witnesses", "level_upper.point does not violate the tightened constraint or leave the workspace")
+                raise CheckFailure("witnesses", f"level_upper.point does not violate {self.VIOLATION}")
+
+    #: What a ``level_upper`` point must violate (for the message).
+    VIOLATION = "the tightened constraint or leave the workspace"
 
     def violates(self, z: list[Q]) -> bool:
         """z in the closure of the complement: Tz on or outside the box, or |N(Tz)| >= beta."""
-        x = [sum((t * v for t, v in zip(row, z)), Q(0)) for row in self.T]
+        x = self.inputs_of(z)
         if any(v >= h or v <= l for v, l, h in zip(x, self.lo, self.hi)):
             return True
         return abs(self.net.forward(x)) >= self.beta
@@ -503,19 +520,12 @@ class Certificate(ErrorBound):
         if cx["kind"] == "epsilon":
             if self.system is None:
                 raise CheckFailure("counterexample", "an epsilon counterexample needs the system definition")
-            x = vec(cx["point"], len(self.lo), "counterexample.point")
-            if any(not (l <= v <= h) for v, l, h in zip(x, self.lo, self.hi)):
-                raise CheckFailure("counterexample", "point outside the workspace")
-            try:
-                v, _ = self.target([(t, t) for t in x], False)
-            except DomainFailure as exc:
-                raise _relabel(exc, "counterexample", "phi_u undefined at the point: ") from None
-            if not abs(v - exact(self.net.forward(x))) > exact(self.eps):
+            if not self.error_at(cx["point"], "counterexample", "counterexample.point", "point outside the workspace") > exact(self.eps):
                 raise CheckFailure("counterexample", "the error at the point does not exceed epsilon")
         else:
             self.check_gain()
             z = vec(cx["point"], self.n, "counterexample.point")
-            x = [sum((t * v for t, v in zip(row, z)), Q(0)) for row in self.T]
+            x = self.inputs_of(z)
             outside = any(v > h or v < l for v, l, h in zip(x, self.lo, self.hi))
             if quad(z, self.P) > self.level or not (outside or abs(self.net.forward(x)) > self.beta):
                 raise CheckFailure("counterexample", "the point is not in E(P, level) or satisfies the constraint")
@@ -557,10 +567,7 @@ class DirectCertificate(Certificate):
     def __init__(self, data: Any) -> None:
         fmt = self._top(data)
         self.d, self.fmt = data, fmt
-        self.n = len(data["A"]) if isinstance(data["A"], list) else 0
-        n = self.n
-        if not 1 <= n <= MAX_STATES:
-            raise CheckFailure("structure", f"A: expected an n x n matrix, 1 <= n <= {MAX_STATES}")
+        self.n = n = _dimension(data)
         if data["network"] is not None or data["workspace"] is not None or data["epsilon_lower"] is not None:
             raise CheckFailure("structure", "a direct certificate has null network, workspace and epsilon_lower")
         self._load_gain(data, n)
@@ -649,15 +656,7 @@ class DirectCertificate(Certificate):
         assert self.system is not None
         return self.system.test_linearisation(P=self.P, K=self.K, level=self.level, v_range=None)
 
-    def check_witnesses(self) -> None:
-        """Link ``witnesses``: ``epsilon_lower`` / ``level_upper`` re-evaluate as claimed."""
-        lu = self.d["level_upper"]
-        if lu is not None:
-            z = vec(lu["point"], self.n, "level_upper.point")
-            if quad(z, self.P) > num(lu["value"], "level_upper.value"):
-                raise CheckFailure("witnesses", "level_upper.point has z'Pz above level_upper.value")
-            if not self.violates(z):
-                raise CheckFailure("witnesses", "level_upper.point does not violate |phi_u| <= u_bar")
+    VIOLATION = "|phi_u| <= u_bar"
 
     def violates(self, z: list[Q]) -> bool:
         """|phi_u(z, Kz)| >= u_bar certainly (a point where phi_u may be undefined does not count)."""

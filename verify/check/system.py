@@ -42,7 +42,7 @@ def _ident(x: Any, where: str) -> str:
 
 def _names(x: Any, n: int | None, where: str) -> list[str]:
     if not isinstance(x, list) or (n is not None and len(x) != n):
-        raise CheckFailure("structure", f"{where}: expected a list of {n if n is not None else ''} names".replace("  ", " "))
+        raise CheckFailure("structure", f"{where}: expected a list of {'' if n is None else f'{n} '}names")
     out = [_ident(v, f"{where}[{i}]") for i, v in enumerate(x)]
     if len(set(out)) != len(out):
         raise CheckFailure("structure", f"{where}: names must be distinct")

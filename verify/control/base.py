@@ -272,7 +272,9 @@ class CertificateData:
             text = json.dumps(d, sort_keys=True, allow_nan=False)
         except (TypeError, ValueError) as exc:
             raise InputError(f"{where}: not plain JSON ({exc})") from None
-        data, verdict = _check_text(text, where)
+        from verify.certify.certificate import checked_text
+
+        data, verdict = checked_text(text, where)
         return cls._checked(data, verdict, path=path)
 
     @classmethod
@@ -307,28 +309,6 @@ class CertificateData:
         seal = _KernelSeal((fields["model"], status, dict(verdict), fields["P_exact"], fields["K_exact"],
                             fields["kappa_exact"], fields["level_exact"], json.dumps(fields["system"], sort_keys=True)))
         return cls(path=path, gain_name=certificate_gain_name(d), _seal=seal, **fields)
-
-
-_CHECKED_TEXT: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
-#: Entries kept by the memo of :func:`_check_text` (certificates are large; a few are reused).
-_CHECKED_TEXT_MAX = 16
-
-
-def _check_text(text: str, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Run the kernel on a certificate's JSON text; ``(plain data of that text, verdict)``.
-    Memoised per sha256 of the text (the kernel is deterministic)."""
-    import hashlib
-
-    from verify.certify.certificate import check_text
-
-    key = hashlib.sha256(text.encode("utf-8")).hexdigest()
-    hit = _CHECKED_TEXT.get(key)
-    if hit is None:
-        verdict = check_text(text, where)
-        if len(_CHECKED_TEXT) >= _CHECKED_TEXT_MAX:
-            _CHECKED_TEXT.clear()
-        hit = _CHECKED_TEXT[key] = (json.loads(text), dict(verdict))
-    return json.loads(json.dumps(hit[0])), dict(hit[1])
 
 
 def read_certificate(path: str | Path) -> CertificateData:
