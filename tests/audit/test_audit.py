@@ -95,7 +95,7 @@ def test_true_claim_holds_with_a_kernel_checked_proof(capsys: pytest.CaptureFixt
     proof = out["proof"]
     assert proof["kind"] == "box_tree" and proof["kernel_checked"] and proof["kernel_leaves"] == proof["leaves"]
     assert Fraction(proof["epsilon"]) <= Fraction("0.0004")
-    assert proof["epsilon_tree"].count(-1) == proof["leaves"]
+    assert sum(1 for t in proof["epsilon_tree"] if t == -1 or isinstance(t, dict)) == proof["leaves"]
 
 
 def test_claim_between_witness_and_bound_is_refined(paper_model, paper_net) -> None:  # type: ignore[no-untyped-def]

@@ -57,9 +57,9 @@ def result(quad: tuple[Any, ReluNetwork]) -> EpsilonResult:
 
 @pytest.fixture(scope="module")
 def coarse(quad: tuple[Any, ReluNetwork]) -> EpsilonResult:
-    """A coarser certification (fewer leaves) for the seeded-fault checks."""
+    """A coarser certification (fewer leaves) for the seeded-fault checks of first-order leaves."""
     model, net = quad
-    return certify_epsilon(model, net, target_ratio=1.5)
+    return certify_epsilon(model, net, target_ratio=1.5, rule="first")
 
 
 def claim_system(model: Any) -> dict[str, Any]:
@@ -109,7 +109,7 @@ def preorder_subtree_end(tree: list[int], start: int) -> int:
     """Index one past the subtree rooted at ``tree[start]``."""
     need, i = 1, start
     while need:
-        need += 1 if tree[i] >= 0 else -1
+        need += 1 if isinstance(tree[i], int) and tree[i] >= 0 else -1
         i += 1
     return i
 
@@ -122,7 +122,7 @@ def test_result_status_and_ratio(result: EpsilonResult) -> None:
     assert result.ratio <= 1.01
     assert Fraction(result.epsilon) >= Fraction(result.lower)
     assert result.epsilon_float == float(Fraction(result.epsilon))
-    assert result.leaves == result.tree.count(-1)
+    assert result.leaves == sum(1 for t in result.tree if isinstance(t, dict) or t == -1)
     assert len(result.tree) == 2 * result.leaves - 1  # a full binary tree
     assert result.worst_bound <= result.epsilon_float
 
@@ -439,7 +439,7 @@ def test_import_loads_no_solver() -> None:
 
 def test_budget_exhausted_is_labelled_and_still_sound(quad: tuple[Any, ReluNetwork]) -> None:
     model, net = quad
-    r = certify_epsilon(model, net, max_leaves=200)
+    r = certify_epsilon(model, net, max_leaves=200, rule="first")
     assert r.status == "budget_exhausted"
     assert r.leaves <= 200 and r.ratio > 1.01
     assert check(certificate(model, net, r)) == r.leaves

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from verify.certify.boxtree import decode_box_tree
+from verify.epsilon.claim import error_bound_claim
 from verify.errors import InputError, Verdict
 from verify.numeric.exact import exact_number, exact_str
 from verify.numeric.rounding import float_down
@@ -35,41 +36,6 @@ CLAIM_TIME_LIMIT = 120.0
 CLAIM_MAX_LEAVES = 200_000
 
 __all__ = ["CLAIM_MAX_LEAVES", "CLAIM_TIME_LIMIT", "ClaimOutcome", "decide_claim", "error_bound_claim", "kernel_check_epsilon", "parse_claim"]
-
-
-def error_bound_claim(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int]) -> dict[str, Any]:
-    """The error-bound claim document that :func:`verify.check.check_error_bound` checks:
-    ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` over the model's workspace, with its box tree
-    (fields as in a certificate: the network and the system embedded, exact decimals).
-
-    Parameters
-    ----------
-    model, net
-        The model (system, workspace, u_bar, u_scale) and the network.
-    epsilon
-        The claimed bound, an exact decimal string.
-    tree
-        The pre-order box tree over the workspace (``epsilon_tree``).
-
-    Returns
-    -------
-    dict
-        The claim document, JSON-serialisable.
-    """
-    from verify.certify.certificate import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
-
-    lo, hi = model.workspace_exact
-    full = net.to_dict()
-    system = model.to_dict()
-    return {  # only what the claim states: informational fields (training box, descriptions) left out
-        "network": {k: full[k] for k in NETWORK_CLAIM_KEYS if k in full},
-        "workspace": {"lower": [exact_str(v) for v in lo], "upper": [exact_str(v) for v in hi]},
-        "system": {k: v for k, v in system.items() if k not in SYSTEM_INFORMATIONAL},
-        "u_bar": exact_str(model.u_bar_exact),
-        "u_scale": exact_str(model.u_scale_exact),
-        "epsilon": epsilon,
-        "epsilon_tree": list(tree),
-    }
 
 
 def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int]) -> int:

@@ -22,7 +22,6 @@ __all__ = [
     "UNIT_ROUNDOFF",
     "affine_interval",
     "gamma",
-    "intersect_propagate",
     "interval_bounds",
     "propagate",
 ]
@@ -88,6 +87,8 @@ def propagate(
     lowers: list[np.ndarray],
     uppers: list[np.ndarray],
     start: int,
+    *,
+    within: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """Interval-propagate from layer ``start`` on, intersecting with any bounds already present.
 
@@ -101,6 +102,8 @@ def propagate(
         Per hidden layer bounds; updated in place (entries ``start..``, appended when missing).
     start
         The first layer to propagate (its inputs are the post-activations of ``start - 1``).
+    within
+        Output bounds already known, ``(out_lo, out_hi)``: the result is intersected with them.
 
     Returns
     -------
@@ -115,7 +118,9 @@ def propagate(
     for k in range(start, L):
         zl, zu = affine_interval(net.weights[k], net.biases[k], hl, hu)
         if k == L - 1:
-            return float(zl[0]), float(zu[0])
+            if within is None:
+                return float(zl[0]), float(zu[0])
+            return max(within[0], float(zl[0])), min(within[1], float(zu[0]))
         if k < len(lowers):
             zl, zu = np.maximum(zl, lowers[k]), np.minimum(zu, uppers[k])
             lowers[k], uppers[k] = zl, zu
@@ -153,30 +158,3 @@ def interval_bounds(net: ReluNetwork, lower: ArrayLike, upper: ArrayLike, *, sta
     ol, ou = propagate(net, lo, hi, lowers, uppers, 0)
     return NeuronBounds(lo, hi, tuple(lowers), tuple(uppers), ol, ou, "interval", stable_tol)
 
-
-def intersect_propagate(
-    net: ReluNetwork,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    lowers: list[np.ndarray],
-    uppers: list[np.ndarray],
-    start: int,
-    out_lo: float,
-    out_hi: float,
-) -> tuple[float, float]:
-    """:func:`propagate` from layer ``start``, the output bounds intersected with ``[out_lo, out_hi]``.
-
-    Parameters
-    ----------
-    net, lo, hi, lowers, uppers, start
-        As for :func:`propagate` (``lowers``/``uppers`` updated in place).
-    out_lo, out_hi
-        Output bounds already known.
-
-    Returns
-    -------
-    (float, float)
-        The intersected output bounds.
-    """
-    ol, ou = propagate(net, lo, hi, lowers, uppers, start)
-    return max(out_lo, ol), min(out_hi, ou)

@@ -12,7 +12,8 @@ over earlier neurons' phases (:func:`split_bound`: every leaf bounded the same s
 dropped as infeasible only with a checked Farkas ray, :func:`infeasible_proven`).
 
 Stable neurons (``lower >= stable_tol``: always active; ``upper <= -stable_tol``: always inactive)
-need no binary in the MILP. The LP solver is imported lazily from :mod:`verify.solvers`.
+need no binary in the MILP. The LP solver is :class:`verify.solvers.lp.HighsLP` unless another
+``lp_factory`` is given.
 """
 
 from __future__ import annotations
@@ -22,17 +23,18 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
-from verify.bounds.interval import TINY, gamma, intersect_propagate, interval_bounds
+from verify.bounds.interval import TINY, gamma, interval_bounds, propagate
 from verify.bounds.types import NeuronBounds, check_box
 from verify.errors import InputError
 from verify.network.core import ReluNetwork
 from verify.numeric import tolerances as tol
+from verify.solvers.lp import HighsLP
 from verify.solvers.options import check_limit, check_nonneg
 
 logger = logging.getLogger(__name__)
@@ -40,10 +42,7 @@ logger = logging.getLogger(__name__)
 __all__ = [
     "BigMRelaxation",
     "LPFactory",
-    "LPOutcome",
-    "LPSolver",
     "bigm_relaxation",
-    "default_lp_factory",
     "infeasible_proven",
     "lp_tightened_bounds",
     "safe_lp_bound",
@@ -239,63 +238,9 @@ def bigm_relaxation(net: ReluNetwork, b: NeuronBounds, n_layers: int) -> BigMRel
     )
 
 
-class LPOutcome(Protocol):
-    """What :func:`split_bound` reads from one LP solve (see :class:`verify.solvers.lp.LPResult`;
-    a ``farkas`` ray is read too when the result has one)."""
-
-    status: str
-    x: np.ndarray | None
-    row_dual: np.ndarray | None
-
-
-class LPSolver(Protocol):
-    """What :func:`lp_tightened_bounds` needs from an LP solver (see :class:`verify.solvers.lp.HighsLP`)."""
-
-    def solve(
-        self,
-        cost: np.ndarray,
-        *,
-        sense: Literal["min", "max"] = "min",
-        col_lower: np.ndarray | None = None,
-        col_upper: np.ndarray | None = None,
-    ) -> LPOutcome:
-        """Solve for one cost vector with optional column bounds (see :meth:`HighsLP.solve`)."""
-        ...
-
-
-#: ``factory(A, row_lower, row_upper, col_lower, col_upper, time_limit=..., feasibility_tol=...)``.
-LPFactory = Callable[..., LPSolver]
-
-
-def default_lp_factory(
-    A: sp.csc_matrix,
-    row_lower: np.ndarray,
-    row_upper: np.ndarray,
-    col_lower: np.ndarray,
-    col_upper: np.ndarray,
-    *,
-    time_limit: float | None = None,
-    feasibility_tol: float = tol.LP_FEASIBILITY_TOL,
-) -> LPSolver:
-    """The default LP solver: :class:`verify.solvers.lp.HighsLP` on this LP (imported lazily).
-
-    Parameters
-    ----------
-    A, row_lower, row_upper, col_lower, col_upper
-        The LP.
-    time_limit
-        Seconds per solve.
-    feasibility_tol
-        Primal and dual feasibility tolerance.
-
-    Returns
-    -------
-    LPSolver
-    """
-    from verify.solvers.lp import HighsLP
-
-    return HighsLP(A, row_lower, row_upper, col_lower, col_upper, time_limit=time_limit,
-                   feasibility_tol=feasibility_tol)
+#: ``factory(A, row_lower, row_upper, col_lower, col_upper, time_limit=..., feasibility_tol=...)``,
+#: an LP loaded once and solved for many costs: :class:`verify.solvers.lp.HighsLP` (the default).
+LPFactory = Callable[..., HighsLP]
 
 
 def infeasible_proven(rel: BigMRelaxation, cl: np.ndarray, cu: np.ndarray, ray: np.ndarray | None) -> bool:
@@ -325,7 +270,7 @@ def infeasible_proven(rel: BigMRelaxation, cl: np.ndarray, cu: np.ndarray, ray: 
 
 
 def split_bound(
-    lp: LPSolver,
+    lp: HighsLP,
     rel: BigMRelaxation,
     cost: np.ndarray,
     offset: float,
@@ -491,7 +436,7 @@ def lp_tightened_bounds(
         initial.check_network(net)
         if not (np.array_equal(initial.input_lower, lo) and np.array_equal(initial.input_upper, hi)):
             raise InputError("initial: bounds were computed for another box")
-    factory = lp_factory if lp_factory is not None else default_lp_factory
+    factory: LPFactory = lp_factory if lp_factory is not None else HighsLP
 
     lowers = [np.array(a) for a in initial.lower]
     uppers = [np.array(a) for a in initial.upper]
@@ -535,7 +480,7 @@ def lp_tightened_bounds(
             out_lo, out_hi = float(new_lo[0]), float(new_hi[0])
         else:
             lowers[k], uppers[k] = new_lo, new_hi
-            out_lo, out_hi = intersect_propagate(net, lo, hi, lowers, uppers, k + 1, out_lo, out_hi)
+            out_lo, out_hi = propagate(net, lo, hi, lowers, uppers, k + 1, within=(out_lo, out_hi))
         logger.debug("layer %d tightened by LP", k)
 
     return current()

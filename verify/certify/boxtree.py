@@ -33,8 +33,9 @@ class BoxTree:
     splits
         Number of splits along each input.
     kinds
-        For trees whose leaves are objects (``proof.direct_tree``: ``{"kind": "inside"|"outside"}``),
-        each leaf's kind; empty for ``-1`` leaves.
+        Each leaf's kind, in pre-order: ``"first"`` for a ``-1`` leaf (the first-order rule of
+        ``proof.epsilon_tree``), ``"taylor"`` for a ``{"taylor": ...}`` leaf (second order), the
+        ``kind`` of a ``proof.direct_tree`` leaf (``"inside"`` or ``"outside"``).
     """
 
     lower: np.ndarray
@@ -132,8 +133,7 @@ def decode_box_tree(tree: Sequence[Any], lower: Sequence[float] | np.ndarray, up
             los.append(lo)
             his.append(hi)
             depths.append(dep)
-            if isinstance(t, Mapping):
-                kinds.append(str(t.get("kind")))
+            kinds.append(("taylor" if "taylor" in t else str(t.get("kind"))) if isinstance(t, Mapping) else "first")
             continue
         if isinstance(t, bool) or not isinstance(t, (int, Fraction)) or int(t) != t or not 0 <= int(t) < d:
             raise InputError(f"{where}[{pos - 1}]: expected -1 or a split dimension in 0..{d - 1}, found {t!r}")

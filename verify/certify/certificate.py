@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Protocol, Sequence
 import numpy as np
 
 from verify import __version__
+from verify.epsilon.claim import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.numeric.exact import exact_str
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -38,13 +39,9 @@ class NetworkRecord(Protocol):
         """
         ...
 
+
 FORMAT = "flatcert-certificate/2"
 
-#: Keys of :meth:`FlatModel.to_dict` that describe the model without being part of the claim;
-#: format 2 keeps them in ``summary.system`` (the kernel accepts nothing unchecked outside it).
-SYSTEM_INFORMATIONAL = ("description", "config", "network", "phi_u_expanded")
-#: Keys of a network object other than ``inputs``/``layers`` (training box, model, config, notes).
-NETWORK_CLAIM_KEYS = ("inputs", "layers")
 
 #: The certified level is the computed optimum times (1 - LEVEL_BACKOFF), rounded down: the room
 #: that lets floating-point multipliers prove it exactly. Larger is safer, smaller is tighter.

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -113,11 +113,13 @@ def certify_model(
     gain_name: str | None = None,
     network_path: str | None = None,
     epsilon_target_ratio: float = 1.01,
+    epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,
 ) -> CertifyOutcome:
     """Run the pipeline; never raises on a failed proof (the status says so), raises
-    :class:`verify.errors.VerifyError` on bad input."""
+    :class:`verify.errors.VerifyError` on bad input. ``epsilon_rule`` is the leaf rule of the
+    error-bound tree (:func:`verify.epsilon.certify_epsilon`'s ``rule``)."""
     from verify.check import CheckFailure, check_certificate, load_exact
     from verify.epsilon import certify_epsilon, search_error_counterexample
     from verify.level.inclusion import search_inclusion_counterexample
@@ -142,7 +144,7 @@ def certify_model(
     # -- epsilon -------------------------------------------------------------------------------
     t = time.perf_counter()
     eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / 2, 1e-3)}
-    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, **eps_kwargs,
+    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs,
                           progress=None if progress is None else (
                               lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
     timings["epsilon"] = time.perf_counter() - t

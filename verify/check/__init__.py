@@ -7,9 +7,9 @@ Failures are :class:`CheckFailure` with a ``link``: ``"structure"`` means the in
 as a certificate (exit 2); any other link means the mathematics does not hold (exit 1).
 """
 
-from .kernel import CheckFailure, check_certificate, check_error_bound, load_exact
+from .kernel import CheckFailure, LeafRules, check_certificate, check_error_bound, load_exact
 
-__all__ = ["CheckFailure", "check_certificate", "check_error_bound", "load_exact", "check_file"]
+__all__ = ["CheckFailure", "LeafRules", "check_certificate", "check_error_bound", "load_exact", "check_file"]
 
 
 def check_file(path: str) -> dict:  # type: ignore[type-arg]

@@ -1,5 +1,6 @@
 """Model expressions inside the kernel: a parser with size limits, and ``arb`` evaluation
-(values, and forward-mode gradients) that checks the domain of every function on the whole ball.
+(values, forward-mode gradients, and forward-mode Hessians) that checks the domain of every
+function on the whole ball.
 
 Standard library and python-flint only; shares no code with :mod:`verify.model`.
 """
@@ -246,3 +247,102 @@ def _apply(f: str, a: arb) -> tuple[arb, arb]:
     if not v.is_finite():
         raise DomainFailure(f"enclosure not finite at {f}")
     return v, d
+
+
+def _outer(a: tuple[arb, ...], b: tuple[arb, ...]) -> list[list[arb]]:
+    return [[x * y for y in b] for x in a]
+
+
+def evaluate2(e: Any, env: dict[str, arb], names: list[str]) -> tuple[arb, tuple[arb, ...], list[list[arb]]]:
+    """Value, gradient and Hessian enclosures (second-order forward mode) over the balls in
+    ``env``, with respect to the variables ``names`` (in that order); the domain checks of
+    :func:`evaluate`. Rules: ``(ab)'' = a b'' + b a'' + a' b'^T + b' a'^T``, the quotient from
+    ``a = q b``, ``(a^k)'' = k a^(k-1) a'' + k (k-1) a^(k-2) a' a'^T`` and
+    ``f(a)'' = f'(a) a'' + f''(a) a' a'^T`` with ``f''`` of :func:`_second`."""
+    nd = len(names)
+    zg = (arb(0),) * nd
+    zh = [[arb(0)] * nd for _ in range(nd)]
+    memo: dict[int, tuple[arb, tuple[arb, ...], list[list[arb]]]] = {}
+
+    def go(e: Any) -> tuple[arb, tuple[arb, ...], list[list[arb]]]:
+        hit = memo.get(id(e))
+        if hit is not None:
+            return hit
+        tag = e[0]
+        if tag == "num":
+            out = (constant(e[1]), zg, zh)
+        elif tag == "var":
+            out = (env[e[1]], tuple(arb(int(n == e[1])) for n in names), zh)
+        elif tag == "neg":
+            v, g, h = go(e[1])
+            out = (-v, tuple(-x for x in g), [[-x for x in row] for row in h])
+        elif tag == "pow":
+            v, g, h = go(e[1])
+            k = e[2]
+            if k == 0:
+                out = (arb(1), zg, zh)
+            else:
+                p0 = arb(1)
+                for _ in range(k - 2):
+                    p0 = p0 * v
+                d2 = p0 * (k * (k - 1))  # k (k-1) v^(k-2)
+                p1 = p0 * v if k >= 2 else arb(1)  # v^(k-1)
+                d1 = p1 * k
+                out = (p1 * v, tuple(d1 * x for x in g), _chain(d1, d2, g, h))
+        elif tag in ("add", "sub", "mul", "div"):
+            a, ga, ha = go(e[1])
+            b, gb, hb = go(e[2])
+            if tag in ("add", "sub"):
+                s = 1 if tag == "add" else -1
+                out = (a + b if s > 0 else a - b, tuple(x + s * y for x, y in zip(ga, gb)),
+                       [[x + s * y for x, y in zip(ra, rb)] for ra, rb in zip(ha, hb)])
+            elif tag == "mul":
+                o1, o2 = _outer(ga, gb), _outer(gb, ga)
+                out = (a * b, tuple(a * y + b * x for x, y in zip(ga, gb)),
+                       [[a * hb[i][j] + b * ha[i][j] + o1[i][j] + o2[i][j] for j in range(nd)] for i in range(nd)])
+            else:
+                if not (b > 0 or b < 0):
+                    raise DomainFailure("a denominator may vanish on the box")
+                q = a / b
+                gq = tuple((x - q * y) / b for x, y in zip(ga, gb))
+                o1, o2 = _outer(gq, gb), _outer(gb, gq)
+                out = (q, gq, [[(ha[i][j] - q * hb[i][j] - o1[i][j] - o2[i][j]) / b for j in range(nd)] for i in range(nd)])
+        elif tag == "call":
+            a, ga, ha = go(e[2])
+            v, d1 = _apply(e[1], a)
+            d2 = _second(e[1], a, v, d1)
+            out = (v, tuple(d1 * x for x in ga), _chain(d1, d2, ga, ha))
+        else:
+            _bad(e)
+        memo[id(e)] = out
+        return out
+
+    return go(e)
+
+
+def _chain(d1: arb, d2: arb, g: tuple[arb, ...], h: list[list[arb]]) -> list[list[arb]]:
+    """Hessian of f(a) from f'(a) = d1, f''(a) = d2, a' = g and a'' = h."""
+    return [[d1 * h[i][j] + d2 * g[i] * g[j] for j in range(len(g))] for i in range(len(g))]
+
+
+def _second(f: str, a: arb, v: arb, d: arb) -> arb:
+    """Enclosure of f''(a) over the ball ``a``, from v = f(a) and d = f'(a) (domains already checked
+    by :func:`_apply`)."""
+    if f in ("sin", "cos", "exp"):
+        return v if f == "exp" else -v
+    if f == "tan":
+        return 2 * v * d
+    if f == "sec":
+        t = a.sin() / a.cos()
+        return v * (t * t + v * v)
+    if f in ("asin", "acos"):
+        s = (1 - a * a).sqrt()
+        r = a / (s * s * s)
+        return r if f == "asin" else -r
+    if f == "atan":
+        return -2 * a * d * d
+    if f == "sqrt":
+        return -2 * d * d * d
+    if f == "log":
+        return -(d * d)
+    raise CheckFailure("structure", f"unknown function {f}")  # pragma: no cover - parse_expr admits only _FUNCS

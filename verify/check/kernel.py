@@ -45,6 +45,22 @@ Links, in the order they are checked (the first that fails is reported):
                    ``dg(B)`` from forward-mode ``arb`` differentiation of phi_u and the Clarke
                    gradient enclosure of ``N`` (Lebourg's mean-value theorem). Each evaluation
                    checks the domain of every function (phi_u must be defined on the whole box).
+   7b. A leaf may instead be ``{"taylor": [phase tree]}``, the second-order rule. With
+                   ``m`` the box's midpoint, ``r`` its half-widths and ``t = phi_u/u_scale``:
+                   ``t(x) = t(m) + grad t(m) (x - m) + R(x)``, ``|R| <= rho = 1/2 sum_ij
+                   |H_ij(B)| r_i r_j`` (Taylor, ``H(B)`` the forward-mode ``arb`` Hessian over the
+                   box). The phase tree splits, layer by layer, the neurons whose sign over the box
+                   is not proven: a node ``{"split": [k, j]}`` (``k`` the first layer with an
+                   unproven neuron, ``j`` one of them; the kernel fixes every neuron whose affine
+                   form, valid on the piece, has a proven sign over the box) has the children
+                   ``pre <= 0`` (first in pre-order) and ``pre >= 0``; on a leaf every neuron is
+                   fixed, so ``N`` is affine on the piece, ``N(x) = n0 + n (x - m)``. A leaf
+                   ``{"y+": y, "y-": y'}`` carries one multiplier ``>= 0`` per split row
+                   ``a_k (x - m) <= b_k`` on its path (in path order), and for each sign ``s``
+                   (``y`` for +1, ``y'`` for -1) ``s (t(m) - n0) + sum_k y_k b_k + sum_i |s (grad
+                   t(m)_i - n_i) - sum_k y_k a_ki| r_i + rho <= epsilon`` (weak duality with the
+                   box kept as the domain: valid for any ``y >= 0``; evaluated in ``arb``).
+                   The bound converges quadratically in the box size, kinks included.
 8. ``inclusion``   the activation tree covers every sign pattern (each node splits one neuron into
                    ``pre <= 0`` / ``pre >= 0``; a layer may be split only once the layers before it
                    are fixed); each leaf carries multipliers ``y >= 0`` for its rows ``M z <= m``
@@ -80,8 +96,8 @@ from typing import Any
 
 from flint import arb, ctx
 
-from .expr import DomainFailure, constant, evaluate, parse_expr, value
-from .network import Net
+from .expr import DomainFailure, constant, evaluate, evaluate2, parse_expr, value
+from .network import Net, forms_range
 from .numbers import (
     MAX_BISECTIONS,
     MAX_STATES,
@@ -100,7 +116,7 @@ from .schema import FORMAT_2, FORMATS, NETWORK_KEYS, TOP_OPTIONAL, TOP_REQUIRED,
 from .system import System
 
 __all__ = [
-    "PREC", "CheckFailure", "Certificate", "DirectCertificate", "check_certificate", "check_error_bound",
+    "PREC", "CheckFailure", "Certificate", "DirectCertificate", "LeafRules", "check_certificate", "check_error_bound",
     "load_exact", "parse_expr", "value", "evaluate", "ball", "exact",
 ]
 
@@ -200,6 +216,10 @@ class ErrorBound:
             lo, hi, depth = stack.pop()
             t = tree[pos]
             pos += 1
+            if isinstance(t, dict):
+                leaves += 1
+                self.taylor_leaf(lo, hi, t, eps_a, f"proof.epsilon_tree[{pos - 1}]")
+                continue
             if isinstance(t, Q) and t == -1:
                 leaves += 1
                 try:
@@ -232,6 +252,111 @@ class ErrorBound:
         return leaves
 
 
+    def taylor_leaf(self, lo: list[Q], hi: list[Q], node: Any, eps_a: arb | None, where: str) -> list[arb]:
+        """A second-order leaf ``{"taylor": [phase tree]}`` of the epsilon tree (rule in the module
+        docstring, link ``epsilon`` item 7b); raises :class:`CheckFailure` unless it proves
+        ``|phi_u/u_scale - N| <= epsilon`` on the box (``eps_a``; with ``None`` nothing is compared).
+        Returns the bounds, one per phase leaf and sign."""
+        keys(node, where, required={"taylor"})
+        phases = node["taylor"]
+        if not isinstance(phases, list):
+            raise CheckFailure("structure", f"{where}.taylor: expected a pre-order list")
+        d = len(lo)
+        midq = [(a + b) / 2 for a, b in zip(lo, hi)]
+        mid = [exact(m) for m in midq]
+        rad = [exact((b - a) / 2) for a, b in zip(lo, hi)]
+        try:
+            t0, g0 = self.target([(m, m) for m in midq], True)
+            env = {n: ball(a, b) for n, a, b in zip(self.net.inputs, lo, hi)}
+            _, _, H = evaluate2(self.phi, env, self.net.inputs)
+        except DomainFailure as exc:
+            raise _relabel(exc, "epsilon", f"leaf box {_box(lo, hi)}: phi_u may be undefined: ") from None
+        us = exact(self.u_scale)
+        rho = arb(0)
+        for i in range(d):
+            for j in range(d):
+                rho += abs(H[i][j]) * rad[i] * rad[j]
+        rho = rho / (2 * us)
+        if not rho.is_finite():
+            raise CheckFailure("epsilon", f"leaf box {_box(lo, hi)}: Hessian enclosure not finite")
+        net = self.net
+        widths = net.hidden
+        last = len(widths)
+        # a node's state: split rows (coef, rhs) meaning coef . (x - mid) <= rhs, the layer k being
+        # fixed, the phases of its split neurons, and its pre-activation forms on the piece
+        State = tuple[list[tuple[list[arb], arb]], int, dict[int, bool], Any]
+
+        def complete(state: State, upto: int, pw: str) -> State:
+            """Close the layers before ``upto``: each neuron not split must have a sign proven
+            over the box by its affine form on the piece."""
+            rows, k, split, F = state
+            while k < upto:
+                post = F.__class__(F.nrows(), F.ncols())
+                for r in range(widths[k]):
+                    on = split.get(r)
+                    if on is None:
+                        low, high = forms_range(F, r, rad)
+                        if low >= 0:
+                            on = True
+                        elif not high <= 0:
+                            raise CheckFailure("epsilon", f"{pw}: neuron {(k, r)} is neither split nor of a sign proven on the box")
+                    if on:
+                        for c in range(d + 1):
+                            post[r, c] = F[r, c]
+                k += 1
+                split = {}
+                F = net.pre_forms(k, post, mid)
+            return rows, k, split, F
+
+        stack: list[State] = [([], 0, {}, net.pre_forms(0, None, mid))]
+        bounds: list[arb] = []
+        pos = 0
+        while stack:
+            state = stack.pop()
+            if pos >= len(phases) or not isinstance(phases[pos], dict):
+                raise CheckFailure("epsilon", f"{where}.taylor[{pos}]: missing or malformed node")
+            pn = phases[pos]
+            pw = f"{where}.taylor[{pos}]"
+            pos += 1
+            if "split" in pn:
+                keys(pn, pw, required={"split"})
+                sp = pn["split"]
+                if not isinstance(sp, list) or len(sp) != 2:
+                    raise CheckFailure("structure", f"{pw}.split: expected [layer, neuron]")
+                kk, j = _int(sp[0], f"{pw}.split[0]"), _int(sp[1], f"{pw}.split[1]")
+                if not (state[1] <= kk < last and 0 <= j < widths[kk]):
+                    raise CheckFailure("epsilon", f"{pw}: bad split neuron {(kk, j)} (layers below {state[1]} are closed)")
+                rows, k, split, F = complete(state, kk, pw)
+                if j in split:
+                    raise CheckFailure("epsilon", f"{pw}: neuron {(kk, j)} split twice")
+                a = [F[j, c + 1] for c in range(d)]
+                stack.append((rows + [([-v for v in a], F[j, 0])], k, {**split, j: True}, F))
+                stack.append((rows + [(a, -F[j, 0])], k, {**split, j: False}, F))  # inactive child first
+                continue
+            rows, k, split, F = complete(state, last, pw)
+            keys(pn, pw, required={"y+", "y-"})
+            # on this piece N(x) = F[0, 0] + sum_i F[0, i+1] (x_i - mid_i)
+            for s, key in ((1, "y+"), (-1, "y-")):
+                ys = vec(pn[key], len(rows), f"{pw}.{key}")
+                if any(v < 0 for v in ys):
+                    raise CheckFailure("epsilon", f"{pw}.{key}: multipliers must be non-negative")
+                ya = [exact(v) for v in ys]
+                ub = s * (t0 - F[0, 0]) + rho
+                for y, (_, rhs) in zip(ya, rows):
+                    ub += y * rhs
+                for i in range(d):
+                    c = s * (g0[i] - F[0, i + 1])
+                    for y, (coef, _) in zip(ya, rows):
+                        c -= y * coef[i]
+                    ub += abs(c) * rad[i]
+                if eps_a is not None and not ub <= eps_a:
+                    raise CheckFailure("epsilon", f"{pw}: leaf box {_box(lo, hi)}: second-order bound (sign {s:+d}) {ub.upper()} exceeds epsilon")
+                bounds.append(ub)
+        if pos != len(phases):
+            raise CheckFailure("epsilon", f"{where}.taylor has entries after every phase is covered")
+        return bounds
+
+
 def _box(lo: list[Q], hi: list[Q]) -> str:
     return str([(float(a), float(b)) for a, b in zip(lo, hi)])
 
@@ -258,6 +383,38 @@ def check_error_bound(data: Any) -> int:
     (fields as in a certificate, format 2). Returns the number of leaves of the box tree; raises
     :class:`CheckFailure` (link ``structure`` for malformed data, ``epsilon`` if the bound fails)."""
     return _guarded(lambda: _ErrorBoundClaim(data).check_epsilon(data["epsilon_tree"]))
+
+
+class LeafRules:
+    """The kernel's leaf rules on single boxes, for the code that builds box trees: it proposes a
+    leaf, the kernel's own rule evaluates it (so the bound published is the one checked).
+
+    ``doc`` is an error-bound claim document as for :func:`check_error_bound` (its ``epsilon`` and
+    ``epsilon_tree`` are not used)."""
+
+    def __init__(self, doc: Any) -> None:
+        self._claim: _ErrorBoundClaim = _guarded(lambda: _ErrorBoundClaim(doc))
+
+    def taylor_bound(self, lo: list[Q], hi: list[Q], node: Any) -> Q:
+        """The exact upper end of the largest second-order bound of the leaf ``node`` (a
+        ``{"taylor": [...]}`` object with exact numbers, as :func:`load_exact` reads them) over
+        the box ``[lo, hi]``. Raises :class:`CheckFailure` (link ``epsilon``) where the rule cannot
+        apply: phi_u may be undefined, a neuron is neither split nor proven, a malformed tree."""
+
+        def run() -> Q:
+            bounds = self._claim.taylor_leaf(list(lo), list(hi), node, None, "leaf")
+            top = None
+            for b in bounds:
+                if not b.is_finite():
+                    raise CheckFailure("epsilon", "leaf: bound not finite")
+                m, e = b.upper().man_exp()
+                q = Q(int(m)) * Q(2) ** int(e)
+                top = q if top is None or q > top else top
+            if top is None:
+                raise CheckFailure("epsilon", "leaf: no phase leaf")
+            return top
+
+        return _guarded(run)
 
 
 # ---------------------------------------------------------------- the certificate ------------

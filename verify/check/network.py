@@ -6,7 +6,7 @@ from __future__ import annotations
 from fractions import Fraction as Q
 from typing import Any
 
-from flint import arb, fmpq
+from flint import arb, arb_mat, fmpq
 
 from .numbers import MAX_LAYERS, MAX_NEURONS, CheckFailure, ball, exact, mat, vec
 
@@ -42,6 +42,7 @@ class Net:
             raise CheckFailure("structure", "network: the last layer must have one output")
         self.Wa = [[[exact(x) for x in row] for row in W] for W in self.W]
         self.ba = [[exact(x) for x in b] for b in self.b]
+        self._Wm: list[arb_mat] | None = None
 
     @property
     def hidden(self) -> list[int]:
@@ -86,6 +87,31 @@ class Net:
             J = Jk
             h = [_relu(p) for p in pre]
         raise AssertionError("unreachable")
+
+
+    def pre_forms(self, k: int, post: arb_mat | None, mid: list[arb]) -> arb_mat:
+        """Affine forms of the pre-activations of layer ``k`` around the point ``mid``: row ``r``
+        is ``(c, a_1, ..., a_d)`` with ``pre_r(x) = c + sum_i a_i (x_i - mid_i)``, valid where the
+        post-activation forms of layer ``k - 1`` are ``post`` (rows of the same shape; ``None`` for
+        ``k = 0``: the inputs themselves)."""
+        if self._Wm is None:
+            self._Wm = [arb_mat(W) for W in self.Wa]
+        d = len(mid)
+        if post is None:
+            post = arb_mat([[mid[i]] + [_ONE if j == i else _ZERO for j in range(d)] for i in range(d)])
+        F = self._Wm[k] * post
+        for r, bj in enumerate(self.ba[k]):
+            F[r, 0] = F[r, 0] + bj
+        return F
+
+
+def forms_range(F: arb_mat, r: int, rad: list[arb]) -> tuple[arb, arb]:
+    """Balls containing the least and the largest value over the box ``mid +- rad`` of the affine
+    form in row ``r`` of ``F`` (see :meth:`Net.pre_forms`)."""
+    s = _ZERO
+    for i, ri in enumerate(rad):
+        s += abs(F[r, i + 1]) * ri
+    return F[r, 0] - s, F[r, 0] + s
 
 
 _ONE, _ZERO = arb(1), arb(0)

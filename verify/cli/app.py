@@ -280,7 +280,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
         outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain)
     else:
         outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
-                                progress=lambda stage, f: bar(f))
+                                epsilon_rule=args.epsilon_rule, progress=lambda stage, f: bar(f))
     bar.close()
     if out is not None:
         write_certificate(outcome.certificate, out)
@@ -362,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--network", help="network file (default: the configuration's network)")
     ce.add_argument("--method", choices=["network", "direct"], default="network",
                     help="network: the paper's route (default); direct: a box tree on phi_u alone, no network (the baseline)")
+    ce.add_argument("--epsilon-rule", choices=["second", "first"], default="second",
+                    help="leaves of the error-bound tree: second = first-order leaves where they suffice, else "
+                         "second-order kink-aware ones (default); first = first-order only (certificates before 2026-12)")
     ce.add_argument("--out", help="certificate file to write")
     ce.add_argument("--json", action="store_true")
     ce.set_defaults(func=cmd_certify)

@@ -189,6 +189,20 @@ def _encode_hidden(
     return h, pre, act, bins
 
 
+def _handles(blk: Any, net: ReluNetwork, output: Any, pre: dict[Neuron, Any], act: dict[Neuron, Any],
+             bins: dict[Neuron, Any], relaxed: frozenset[Neuron] = frozenset()) -> NetworkBlock:
+    """The :class:`NetworkBlock` of an encoded block (read-only views of the neuron maps)."""
+    return NetworkBlock(
+        block=blk,
+        inputs=tuple(blk.inputs[i] for i in range(net.n_inputs)),
+        output=output,
+        pre_activations=MappingProxyType(pre),
+        activations=MappingProxyType(act),
+        binaries=MappingProxyType(bins),
+        relaxed=relaxed,
+    )
+
+
 def _relaxable(net: ReluNetwork, bounds: NeuronBounds, sense: str | None) -> frozenset[Neuron]:
     if sense is None or not net.hidden_sizes:
         return frozenset()
@@ -273,15 +287,7 @@ def add_network_block(
     logger.debug(
         "encoded %s: %d neurons, %d binaries, %d relaxed", name, len(act), len(bins), len(relaxed)
     )
-    return NetworkBlock(
-        block=blk,
-        inputs=tuple(blk.inputs[i] for i in range(net.n_inputs)),
-        output=blk.output,
-        pre_activations=MappingProxyType(pre),
-        activations=MappingProxyType(act),
-        binaries=MappingProxyType(bins),
-        relaxed=relaxed,
-    )
+    return _handles(blk, net, blk.output, pre, act, bins, relaxed)
 
 
 def add_partial_block(
@@ -296,10 +302,8 @@ def add_partial_block(
 
     Parameters
     ----------
-    model_or_block
-        A Pyomo ``ConcreteModel`` or block.
-    name
-        Name of the new block (must not exist yet).
+    model_or_block, name
+        As for :func:`add_network_block`.
     net, bounds
         The network and valid neuron bounds for it.
     layer
@@ -323,15 +327,7 @@ def add_partial_block(
     blk.target = pyo.Expression(range(W.shape[0]))
     for j in range(W.shape[0]):
         blk.target[j] = _linear(W[j], h, float(bias[j]))
-    nb = NetworkBlock(
-        block=blk,
-        inputs=tuple(blk.inputs[i] for i in range(net.n_inputs)),
-        output=None,
-        pre_activations=MappingProxyType(pre),
-        activations=MappingProxyType(act),
-        binaries=MappingProxyType(bins),
-    )
-    return nb, [blk.target[j] for j in range(W.shape[0])]
+    return _handles(blk, net, None, pre, act, bins), [blk.target[j] for j in range(W.shape[0])]
 
 
 # ------------------------------------------------------------------------------------------------

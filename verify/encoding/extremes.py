@@ -29,7 +29,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from verify.bounds.interval import intersect_propagate, interval_bounds
+from verify.bounds.interval import interval_bounds, propagate
 from verify.bounds.lp import lp_tightened_bounds
 from verify.bounds.types import NeuronBounds, check_box
 from verify.encoding.bigm import NetworkBlock, neuron_model, output_model
@@ -492,5 +492,5 @@ def milp_tightened_bounds(
                 else:
                     uppers[k][j] = min(uppers[k][j], res.bound + margin)
         if k < L - 1:
-            out_lo, out_hi = intersect_propagate(net, lo, hi, lowers, uppers, k + 1, out_lo, out_hi)
+            out_lo, out_hi = propagate(net, lo, hi, lowers, uppers, k + 1, within=(out_lo, out_hi))
     return NeuronBounds(lo, hi, tuple(lowers), tuple(uppers), out_lo, out_hi, "milp", b.stable_tol)

@@ -33,16 +33,18 @@ import math
 import time
 from collections.abc import Sequence
 from fractions import Fraction
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from flint import fmpq
 
+from verify.epsilon.claim import error_bound_claim
 from verify.epsilon.enclosure import BoxEvaluator
 from verify.epsilon.inputs import check_defined, check_margin, check_pair, check_positive, resolve_box
 from verify.epsilon.numbers import ExactNumber, arb_exact, fmpq_fraction, round_decimal
 from verify.epsilon.program import EnclosureUndefined
 from verify.epsilon.results import EpsilonResult, Progress, Status
+from verify.epsilon.taylor import TaylorLeaves
 from verify.epsilon.witness import Witness
 from verify.errors import DomainError, InputError
 from verify.network.core import ReluNetwork
@@ -82,9 +84,11 @@ class _Tree:
         self.w0q = [fmpq(x.numerator, x.denominator) for x in self.w0]
         self.dim: list[int] = [-1]
         self.left: list[int] = [-1]
+        self.taylor: dict[int, dict[str, Any]] = {}  # node -> its second-order leaf
 
     def split(self, node: int, i: int) -> tuple[int, int]:
         left = len(self.dim)
+        self.taylor.pop(node, None)
         self.dim[node] = i
         self.left[node] = left
         self.dim += [-1, -1]
@@ -106,12 +110,12 @@ class _Tree:
             hi.append(a + w * fmpq(int(j) + 1, den))
         return lo, hi
 
-    def preorder(self) -> list[int]:
-        out: list[int] = []
+    def preorder(self) -> list[int | dict[str, Any]]:
+        out: list[int | dict[str, Any]] = []
         stack = [0]
         while stack:
             n = stack.pop()
-            out.append(self.dim[n])
+            out.append(self.taylor.get(n, self.dim[n]))
             if self.dim[n] >= 0:
                 stack.append(self.left[n] + 1)
                 stack.append(self.left[n])
@@ -147,6 +151,7 @@ def certify_epsilon(
     steer_margin: float = EPSILON_STEER_MARGIN,
     clarke_tol: float = EPSILON_CLARKE_STABLE_TOL,
     max_level: int = EPSILON_MAX_LEVEL,
+    rule: Literal["first", "second"] = "second",
 ) -> EpsilonResult:
     r"""A certified upper bound of :math:`\sup_{Z_w} |\varphi_u/u_s - N|` as a kernel box tree.
 
@@ -186,6 +191,10 @@ def certify_epsilon(
         (:data:`~verify.numeric.tolerances.EPSILON_CLARKE_STABLE_TOL`; larger is safer).
     max_level
         Deepest bisection level per input (:data:`~verify.numeric.tolerances.EPSILON_MAX_LEVEL`).
+    rule
+        ``"second"`` (default): each leaf is first order (:mod:`verify.epsilon.enclosure`) where
+        that suffices, else second order (:mod:`verify.epsilon.taylor`), else the box is split;
+        ``"first"``: first-order leaves only (the rule of certificates before 2026-12).
 
     Returns
     -------
@@ -212,9 +221,12 @@ def certify_epsilon(
     check_margin("steer_margin", steer_margin)
     check_margin("clarke_tol", clarke_tol)
     check_positive("max_level", max_level, integer=True)
+    if rule not in ("first", "second"):
+        raise InputError(f"rule: expected 'first' or 'second', found {rule!r}")
     lo, hi = resolve_box(model, lower, upper)
     check_defined(model, lo, hi)
     ev = BoxEvaluator(model, net, clarke_tol=clarke_tol)
+    tl = TaylorLeaves(ev, error_bound_claim(model, net, "0", [-1]), stable_tol=clarke_tol) if rule == "second" else None
     d = ev.d
     rng = np.random.default_rng(seed)
     wit = Witness(model, net, ev, lo, hi)
@@ -235,13 +247,26 @@ def certify_epsilon(
     n_float = 0
     budget_hit = False
 
-    def evaluate(lev_: np.ndarray, idx_: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(lev_: np.ndarray, idx_: np.ndarray, node_: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Float bounds of boxes: first order; where that is above ``T``, second order if it is
+        lower (the node is then a proposed second-order leaf, and the split scores are its
+        remainder's terms)."""
         flo, fhi = tree.floats(lev_, idx_)
-        bnd, gmid, terms = ev.bounds_np(flo, fhi)
+        bnd, gmid, terms, grad_rad = ev.bounds_np(flo, fhi)
         bnd = np.where(np.isnan(bnd), np.inf, bnd)
+        if tl is not None:
+            o = np.flatnonzero(bnd * (1.0 + steer_margin) > T)
+            if o.size:
+                b2, leaves2 = tl.estimate(flo[o], fhi[o], grad_rad[o])
+                better = np.flatnonzero(b2 < bnd[o])
+                for k in better:
+                    tree.taylor[int(node_[o[k]])] = leaves2[k]  # type: ignore[assignment]
+                ob = o[better]
+                bnd[ob] = b2[better]
+                terms[ob] = np.where(np.isfinite(grad_rad[ob]), grad_rad[ob], 0.0) * (fhi[ob] - flo[ob]) / 2
         return bnd, gmid, terms
 
-    bound, gmid, terms = evaluate(lev, idx)
+    bound, gmid, terms = evaluate(lev, idx, node, threshold())
     n_float += 1
     n_leaves = 1
     rounds = 0
@@ -285,7 +310,7 @@ def certify_epsilon(
         lev = np.vstack([lev_a, lev_b])
         idx = np.vstack([idx_a, idx_b])
         node = np.concatenate([node_a, node_b])
-        bound, gmid, terms = evaluate(lev, idx)
+        bound, gmid, terms = evaluate(lev, idx, node, threshold())
         n_float += bound.size
         n_leaves += bound.size // 2
         rounds += 1
@@ -318,23 +343,54 @@ def certify_epsilon(
     stack: list[tuple[list[int], list[int], int, bytes | None]] = [
         (all_lev[k].tolist(), all_idx[k].tolist(), int(all_node[k]), patterns[k].tobytes()) for k in range(all_node.size)
     ]
+    def first_order(blo: list[fmpq], bhi: list[fmpq], pat: bytes) -> Fraction | None:
+        try:
+            return arb_exact(ev.leaf_bound_arb(blo, bhi, pat).upper())
+        except EnclosureUndefined:
+            return None
+
+    def second_order(blo: list[fmpq], bhi: list[fmpq], leaf: dict[str, Any] | None) -> Fraction | None:
+        if tl is None or leaf is None:
+            return None
+        try:
+            return tl.rigorous(blo, bhi, leaf)
+        except EnclosureUndefined:
+            return None
+
+    def lower_of(a: Fraction | None, b: Fraction | None) -> Fraction | None:
+        return a if b is None or (a is not None and a <= b) else b
+
     while stack:
         lv, ix, nd, pat = stack.pop()
+        flo, fhi = tree.floats(np.array([lv]), np.array([ix]))
         if pat is None:
-            flo, fhi = tree.floats(np.array([lv]), np.array([ix]))
             pat = ev.clarke_patterns(flo, fhi)[0].tobytes()
         blo, bhi = tree.exact(lv, ix)
         n_rig += 1
-        try:
-            ub_q: Fraction | None = arb_exact(ev.leaf_bound_arb(blo, bhi, pat).upper())
-        except EnclosureUndefined:
-            ub_q = None
+        leaf = tree.taylor.get(nd)
+        if leaf is not None:  # proposed second order: the kernel's bound, else first order if lower
+            ub_q = second_order(blo, bhi, leaf)
+            if ub_q is None or ub_q > T_q:
+                ub1 = first_order(blo, bhi, pat)
+                if lower_of(ub1, ub_q) is ub1 and ub1 is not None:
+                    ub_q = ub1
+                    del tree.taylor[nd]
+        else:
+            ub_q = first_order(blo, bhi, pat)
+            if (ub_q is None or ub_q > T_q) and tl is not None:
+                grad_rad = ev.bounds_np(flo, fhi)[3]
+                leaf = tl.estimate(flo, fhi, grad_rad)[1][0]
+                ub2 = second_order(blo, bhi, leaf)
+                if ub2 is not None and lower_of(ub2, ub_q) is ub2:
+                    ub_q = ub2
+                    tree.taylor[nd] = leaf  # type: ignore[assignment]
         if (ub_q is None or ub_q > T_q) and n_leaves < max_leaves and not budget_hit:
             lva = np.array(lv)
             if ub_q is not None:
-                flo, fhi = tree.floats(lva[None, :], np.array([ix]))
-                trm = ev.bounds_np(flo, fhi)[2][0]
-                score = np.where(np.isfinite(trm), trm, 0.0)
+                _, _, trm, grad_rad = ev.bounds_np(flo, fhi)
+                if nd in tree.taylor:
+                    trm = grad_rad * (fhi - flo) / 2
+                score = np.where(np.isfinite(trm[0]), trm[0], 0.0)
             else:
                 score = -lva.astype(float)  # the coarsest side
             score = np.where(lva >= max_level, -np.inf, score)
@@ -369,7 +425,7 @@ def certify_epsilon(
     status: Status = "target_met" if ratio <= target_ratio else "budget_exhausted"
     seconds = time.perf_counter() - t0
     tree_list = tree.preorder()
-    leaves = sum(1 for t in tree_list if t == -1)
+    leaves = sum(1 for t in tree_list if isinstance(t, dict) or t == -1)
     logger.info("epsilon %s (witness %.9g, ratio %.5f, %d leaves, %s, %.2fs)", eps_str, lower_f, ratio, leaves, status, seconds)
     return EpsilonResult(
         epsilon=eps_str,

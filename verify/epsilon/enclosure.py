@@ -132,9 +132,10 @@ class BoxEvaluator:
             ilo, ihi = np.maximum(plo, 0.0), np.maximum(phi, 0.0)
         raise AssertionError("unreachable")  # pragma: no cover
 
-    def bounds_np(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bounds_np(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Float imitation of the kernel's leaf enclosure for boxes (N, d): (bound, |g(m)|, terms
-        |dg_i| r_i of shape (N, d)). NaN bound where phi_u may be undefined."""
+        |dg_i| r_i of shape (N, d), the radius of the target's gradient ball over each box (N, d),
+        divided by u_scale). NaN bound where phi_u may be undefined."""
         mid = (lo + hi) / 2
         rad = (hi - lo) / 2
         vm = self.prog.eval_np(mid, None)[0] / self.us_f
@@ -145,7 +146,7 @@ class BoxEvaluator:
         terms = (np.abs(gm - nm) + gr + nr) * rad
         bound = gmid + terms.sum(axis=1)
         bound = np.where(np.isfinite(bound), bound, np.nan)
-        return bound, gmid, terms
+        return bound, gmid, terms, gr
 
     # -- rigorous --------------------------------------------------------------------------------
     def clarke_patterns(self, lo: np.ndarray, hi: np.ndarray, tol: float | None = None) -> np.ndarray:

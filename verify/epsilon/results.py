@@ -43,7 +43,8 @@ class EpsilonResult:
         The witness point in network-input order (its JSON decimals are the exact point evaluated).
     tree
         Pre-order bisection tree: a split dimension ``i`` (bisect at the midpoint along input ``i``,
-        lower half first) or ``-1`` for a leaf; tiles the box ``[box_lower, box_upper]``.
+        lower half first), ``-1`` for a first-order leaf or a ``{"taylor": [...]}`` object for a
+        second-order leaf (:mod:`verify.epsilon.taylor`); tiles the box ``[box_lower, box_upper]``.
     leaves
         Number of leaves.
     ratio
@@ -70,7 +71,7 @@ class EpsilonResult:
     epsilon_float: float
     lower: float
     witness: tuple[float, ...]
-    tree: tuple[int, ...]
+    tree: tuple[int | dict[str, Any], ...]
     leaves: int
     ratio: float
     status: Status
@@ -122,7 +123,7 @@ class EpsilonResult:
             epsilon_float=float(d["epsilon_float"]),
             lower=float(d["lower"]),
             witness=tuple(float(x) for x in d["witness"]),
-            tree=tuple(int(x) for x in d["tree"]),
+            tree=tuple(x if isinstance(x, dict) else int(x) for x in d["tree"]),
             leaves=int(d["leaves"]),
             ratio=float(d["ratio"]),
             status=d["status"],

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import decimal
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from fractions import Fraction
 from typing import Any
 
@@ -82,14 +82,21 @@ def _sym_publish(X: Mat, digits: int, *, force_round: bool = False) -> Mat:
     return tuple(tuple(up[(min(i, j), max(i, j))] for j in range(n)) for i in range(n))
 
 
-def _auto_kappa(A: Any, B: Any, make: Callable[[Fraction], Gain], K: Vec, P: Mat,
-                kappa: Any | None, backoff: float) -> tuple[Gain, GainCheck]:
-    """Build and validate a gain whose kappa is given, or chosen below the certified rate.
+def _auto_kappa(A: Any, B: Any, K: Vec, P: Mat, kappa: Any | None, backoff: float, *, name: str, kind: str,
+                objective: str, notes: tuple[str, ...], params: Mapping[str, Any],
+                stage_cost: tuple[Mat, Fraction] | None = None) -> tuple[Gain, GainCheck]:
+    """Build and validate the gain ``Gain(name, kind, K, P, kappa, ...)`` whose kappa is given, or
+    chosen below the certified rate.
 
     An automatic kappa is the largest certified rate times (1 - backoff), rounded *down* to
     ``KAPPA_DIGITS`` significant digits; if the exact check fails (it should not), the back-off is
     multiplied by 10, up to three times.
     """
+
+    def make(k: Fraction) -> Gain:
+        return Gain(name=name, kind=kind, K_exact=K, P_exact=P, kappa_exact=k, objective=objective,
+                    notes=notes, params=params, stage_cost=stage_cost)
+
     if kappa is not None:
         g = make(_kappa_arg(kappa))
         return g, validate_gain(A, B, g)
@@ -313,12 +320,8 @@ def lqr_gain(A: Any, B: Any, Q: Any, R: Any, *, kappa: Any | None = None,
     params = {"Q": [[exact_string(x) for x in r] for r in Qq], "R": exact_string(Rq)}
     notes = (("K = -R^-1 B'X, X the stabilising CARE solution (scipy), P = X; entries rounded "
               f"to {digits} significant digits and re-validated exactly"),)
-
-    def make(k: Fraction) -> Gain:
-        return Gain(name=name, kind="lqr", K_exact=Kq, P_exact=P, kappa_exact=k,
-                    objective="LQR (continuous-time CARE)", notes=notes, params=params)
-
-    g, chk = _auto_kappa(A, B, make, Kq, P, kappa, backoff)
+    g, chk = _auto_kappa(A, B, Kq, P, kappa, backoff, name=name, kind="lqr",
+                         objective="LQR (continuous-time CARE)", notes=notes, params=params)
     logger.info("lqr gain %s: K=%s kappa=%s (max %.4g)", name, K, g.kappa, chk.kappa_max)
     return g
 
@@ -358,12 +361,8 @@ def lyapunov_gain(A: Any, B: Any, K: Any, *, M: Any = 1, kappa: Any | None = Non
     params = {"K": [exact_string(x) for x in Kq], "M": [[exact_string(x) for x in r] for r in Mq]}
     notes = (("P solves (A+BK)'P + P(A+BK) + M = 0 exactly, entries rounded to "
               f"{digits} significant digits and re-validated exactly"),)
-
-    def make(k: Fraction) -> Gain:
-        return Gain(name=name, kind="lyapunov", K_exact=Kq, P_exact=P, kappa_exact=k,
-                    objective="Lyapunov equation for a given K", notes=notes, params=params)
-
-    g, _ = _auto_kappa(Aq, Bq, make, Kq, P, kappa, backoff)
+    g, _ = _auto_kappa(Aq, Bq, Kq, P, kappa, backoff, name=name, kind="lyapunov",
+                       objective="Lyapunov equation for a given K", notes=notes, params=params)
     return g
 
 
@@ -431,12 +430,8 @@ def mpc_gain(A: Any, B: Any, Q: Any, R: Any, *, delta: Any = tol.MPC_DELTA,
         ]
         params["reference_margin_min_eig"] = repr(mm_ref.margin_min_eig)
         params["reference_admissible"] = mm_ref.admissible
-
-    def make(k: Fraction) -> Gain:
-        return Gain(name=name, kind="mpc", K_exact=Kq, P_exact=P, kappa_exact=k,
-                    objective="Proposition 3: K* = LQR, P* from eq:GainP_MPC",
-                    notes=tuple(notes), params=params, stage_cost=(Qq, Rq))
-
-    g, chk = _auto_kappa(Aq, Bq, make, Kq, P, kappa, backoff)
+    g, chk = _auto_kappa(Aq, Bq, Kq, P, kappa, backoff, name=name, kind="mpc",
+                         objective="Proposition 3: K* = LQR, P* from eq:GainP_MPC",
+                         notes=tuple(notes), params=params, stage_cost=(Qq, Rq))
     logger.info("mpc gain %s: K*=%s kappa=%s (max %.4g)", name, Kf, g.kappa, chk.kappa_max)
     return g

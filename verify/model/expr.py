@@ -112,35 +112,31 @@ class Neg(_Node):
 
 
 @dataclass(frozen=True)
-class Add(_Node):
+class _BinaryNode(_Node):
+    """The fields of the binary operators (:data:`Binary`): ``left`` and ``right`` operands."""
+
+    left: Expr
+    right: Expr
+
+
+@dataclass(frozen=True)
+class Add(_BinaryNode):
     """The sum ``left + right``."""
 
-    left: Expr
-    right: Expr
-
 
 @dataclass(frozen=True)
-class Sub(_Node):
+class Sub(_BinaryNode):
     """The difference ``left - right``."""
 
-    left: Expr
-    right: Expr
-
 
 @dataclass(frozen=True)
-class Mul(_Node):
+class Mul(_BinaryNode):
     """The product ``left * right``."""
 
-    left: Expr
-    right: Expr
-
 
 @dataclass(frozen=True)
-class Div(_Node):
+class Div(_BinaryNode):
     """The quotient ``left / right``."""
-
-    left: Expr
-    right: Expr
 
 
 @dataclass(frozen=True)
@@ -319,11 +315,11 @@ def _prec(e: Expr) -> int:
     return _PREC.get(type(e), _ATOM)
 
 
-def _print_binary(e: Expr, left: str, right: str) -> str:
+def _print_binary(e: _BinaryNode, left: str, right: str) -> str:
     p = _PREC[type(e)]
-    if _prec(e.left) < p:  # type: ignore[union-attr]
+    if _prec(e.left) < p:
         left = f"({left})"
-    if _prec(e.right) <= p:  # type: ignore[union-attr]  # left-associative: equal precedence on the right needs ()
+    if _prec(e.right) <= p:  # left-associative: equal precedence on the right needs ()
         right = f"({right})"
     return f"{left} {_OP_SYMBOL[type(e)]} {right}"
 
@@ -541,7 +537,7 @@ def inline_definitions(definitions: Mapping[str, Expr], *, where: str = "definit
 
 
 # --------------------------------------------------------------------------------------------
-# Smart constructors (light simplification)
+# Smart constructors (light simplification): each takes expressions and returns an Expr
 # --------------------------------------------------------------------------------------------
 def _const(e: Expr) -> Fraction | None:
     """The value of a numeric constant written as ``Num`` or ``Neg(Num)``, else None."""
@@ -553,47 +549,12 @@ def _const(e: Expr) -> Fraction | None:
 
 
 def is_zero(e: Expr) -> bool:
-    """True when ``e`` is the constant 0.
-
-    Parameters
-    ----------
-    e
-        An expression.
-
-    Returns
-    -------
-    bool
-    """
+    """True when the expression ``e`` is the constant 0 (``Num(0)`` or ``Neg(Num(0))``)."""
     return _const(e) == 0
 
 
-def is_one(e: Expr) -> bool:
-    """True when ``e`` is the constant 1.
-
-    Parameters
-    ----------
-    e
-        An expression.
-
-    Returns
-    -------
-    bool
-    """
-    return _const(e) == 1
-
-
 def neg(a: Expr) -> Expr:
-    """``-a``, simplified (``--a`` is ``a``, ``-0`` is ``0``).
-
-    Parameters
-    ----------
-    a
-        The operand.
-
-    Returns
-    -------
-    Expr
-    """
+    """``-a``, simplified (``--a`` is ``a``, ``-0`` is ``0``)."""
     if is_zero(a):
         return ZERO
     if isinstance(a, Neg):
@@ -602,17 +563,8 @@ def neg(a: Expr) -> Expr:
 
 
 def add(a: Expr, b: Expr) -> Expr:
-    """``a + b``, simplified: constants folded exactly, neutral and absorbing elements removed.
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Expr
-    """
+    """``a + b``, simplified: two constants folded exactly, ``0 + b`` is ``b``, ``a + 0`` is ``a``,
+    ``a + -c`` is ``a - c``."""
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca + cb)
@@ -626,17 +578,8 @@ def add(a: Expr, b: Expr) -> Expr:
 
 
 def sub(a: Expr, b: Expr) -> Expr:
-    """``a - b``, simplified: constants folded exactly, neutral and absorbing elements removed.
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Expr
-    """
+    """``a - b``, simplified: two constants folded exactly, ``a - 0`` is ``a``, ``0 - b`` is ``-b``,
+    ``a - -c`` is ``a + c``."""
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca - cb)
@@ -650,17 +593,8 @@ def sub(a: Expr, b: Expr) -> Expr:
 
 
 def mul(a: Expr, b: Expr) -> Expr:
-    """``a * b``, simplified: constants folded exactly, neutral and absorbing elements removed.
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Expr
-    """
+    """``a * b``, simplified: two constants folded exactly, a factor 0 absorbs, a factor 1 drops, a
+    factor -1 negates, and a negated factor moves the sign outside."""
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None:
         return num(ca * cb)
@@ -682,17 +616,8 @@ def mul(a: Expr, b: Expr) -> Expr:
 
 
 def div(a: Expr, b: Expr) -> Expr:
-    """``a / b``, simplified: constants folded exactly, neutral and absorbing elements removed.
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Expr
-    """
+    """``a / b``, simplified: two constants folded exactly (``b`` not 0), ``0 / b`` is 0 (``b`` not
+    0), ``a / 1`` is ``a``, ``a / -1`` is ``-a``, and a negated ``a`` moves the sign outside."""
     ca, cb = _const(a), _const(b)
     if ca is not None and cb is not None and cb != 0:
         return num(ca / cb)  # Div(Num(p), Num(q)) again when not a terminating decimal

@@ -187,65 +187,25 @@ def _hull(*balls: arb) -> Interval:
 
 
 def add(a: Interval, b: Interval) -> Interval:
-    """The interval ``a + b``, rounded outward (lower end down, upper end up).
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Interval
-        An enclosure of every ``x + y`` with ``x`` in ``a`` and ``y`` in ``b``.
-    """
+    """``a + b``: ``[a.lo + b.lo, a.hi + b.hi]`` rounded outward, so it encloses every ``x + y``
+    with ``x`` in ``a`` and ``y`` in ``b``."""
     return Interval((a.lo + b.lo).lower(), (a.hi + b.hi).upper())
 
 
 def sub(a: Interval, b: Interval) -> Interval:
-    """The interval ``a - b``, rounded outward (lower end down, upper end up).
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Interval
-        An enclosure of every ``x - y`` with ``x`` in ``a`` and ``y`` in ``b``.
-    """
+    """``a - b``: ``[a.lo - b.hi, a.hi - b.lo]`` rounded outward, so it encloses every ``x - y``
+    with ``x`` in ``a`` and ``y`` in ``b``."""
     return Interval((a.lo - b.hi).lower(), (a.hi - b.lo).upper())
 
 
 def neg(a: Interval) -> Interval:
-    """The interval ``-a`` (exact).
-
-    Parameters
-    ----------
-    a
-        The operand.
-
-    Returns
-    -------
-    Interval
-    """
+    """``-a``: ``[-a.hi, -a.lo]``, exact."""
     return Interval(-a.hi, -a.lo)  # exact
 
 
 def mul(a: Interval, b: Interval) -> Interval:
-    """The interval ``a * b``, rounded outward (the hull of the four end-point products).
-
-    Parameters
-    ----------
-    a, b
-        The operands.
-
-    Returns
-    -------
-    Interval
-        An enclosure of every ``x * y`` with ``x`` in ``a`` and ``y`` in ``b``.
-    """
+    """``a * b``: the hull of the four end-point products, rounded outward, so it encloses every
+    ``x * y`` with ``x`` in ``a`` and ``y`` in ``b``."""
     return _hull(a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi)
 
 

@@ -242,37 +242,40 @@ class FlatModel:
         except ExprDomainError as exc:
             raise ExprDomainError(f"{self.source}: {what}: {exc}", subexpression=exc.subexpression, certain=exc.certain) from None
 
-    def _state_env(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        return {name: X[:, k] for k, name in enumerate(self.state_names)}
+    @staticmethod
+    def _env(names: Sequence[str], X: np.ndarray) -> dict[str, np.ndarray]:
+        """The columns of ``X`` by variable name."""
+        return {name: X[:, k] for k, name in enumerate(names)}
 
-    def _flat_env(self, Z: np.ndarray) -> dict[str, np.ndarray]:
-        return {name: Z[:, k] for k, name in enumerate(self.flat_names)}
+    def _columns_at(self, X: Any, names: Sequence[str], d: int, what_in: str, exprs: Sequence[Expr],
+                    what: str) -> np.ndarray:
+        """``exprs`` at the rows of ``X`` (``d`` columns, the variables ``names``): (N x len(exprs)),
+        or one row for a single point."""
+        Xr, single = self._rows(X, d, what_in)
+        out = self._eval_columns(exprs, self._env(names, Xr), Xr.shape[0], what)
+        return out[0] if single else out
 
     def phi_u(self, Z: Any, V: Any) -> np.ndarray:
         """u = phi_u(z, v): Z (N x n), V (N,) -> (N,); a single point (n,), scalar -> 0-d array."""
         Zr, single = self._rows(Z, self.n, "Z")
         Vr = np.broadcast_to(np.asarray(V, dtype=float).reshape(-1), (Zr.shape[0],))
-        env = self._flat_env(Zr)
+        env = self._env(self.flat_names, Zr)
         env[FLAT_INPUT] = Vr
         out = self._eval_one(self.phi_u_expr, env, Zr.shape[0], "phi_u")
         return out[0] if single else out
 
     def phi_x(self, Z: Any) -> np.ndarray:
         """x = phi_x(z): (N x n) -> (N x n)."""
-        Zr, single = self._rows(Z, self.n, "Z")
-        out = self._eval_columns(self.phi_x_exprs, self._flat_env(Zr), Zr.shape[0], "phi_x")
-        return out[0] if single else out
+        return self._columns_at(Z, self.flat_names, self.n, "Z", self.phi_x_exprs, "phi_x")
 
     def phi_x_inv(self, X: Any) -> np.ndarray:
         """z = phi_x_inv(x): (N x n) -> (N x n)."""
-        Xr, single = self._rows(X, self.n, "X")
-        out = self._eval_columns(self.phi_x_inv_exprs, self._state_env(Xr), Xr.shape[0], "phi_x_inv")
-        return out[0] if single else out
+        return self._columns_at(X, self.state_names, self.n, "X", self.phi_x_inv_exprs, "phi_x_inv")
 
     def phi_x_inv_jacobian(self, X: Any) -> np.ndarray:
         """D(phi_x_inv)(x): (N x n) -> (N x n x n), entry [i, j] = d z_i / d x_j (symbolic)."""
         Xr, single = self._rows(X, self.n, "X")
-        env = self._state_env(Xr)
+        env = self._env(self.state_names, Xr)
         N = Xr.shape[0]
         out = np.stack(
             [self._eval_columns(row, env, N, f"D phi_x_inv[{i}]") for i, row in enumerate(self.phi_x_inv_jacobian_exprs)],
@@ -282,31 +285,24 @@ class FlatModel:
 
     def f(self, X: Any) -> np.ndarray:
         """Drift f(x): (N x n) -> (N x n)."""
-        Xr, single = self._rows(X, self.n, "X")
-        out = self._eval_columns(self.f_exprs, self._state_env(Xr), Xr.shape[0], "dynamics.f")
-        return out[0] if single else out
+        return self._columns_at(X, self.state_names, self.n, "X", self.f_exprs, "dynamics.f")
 
     def g(self, X: Any) -> np.ndarray:
         """Input vector field g(x): (N x n) -> (N x n)."""
-        Xr, single = self._rows(X, self.n, "X")
-        out = self._eval_columns(self.g_exprs, self._state_env(Xr), Xr.shape[0], "dynamics.g")
-        return out[0] if single else out
-
-    def _input_env(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        return {name: X[:, k] for k, name in enumerate(self.network_inputs)}
+        return self._columns_at(X, self.state_names, self.n, "X", self.g_exprs, "dynamics.g")
 
     def target(self, X: Any) -> np.ndarray:
         """phi_u / u_scale at rows X in network-input order (N x d) -> (N,): what the network
         approximates."""
         Xr, single = self._rows(X, len(self.network_inputs), "network input")
-        out = self._eval_one(self.target_expr, self._input_env(Xr), Xr.shape[0], "phi_u/u_scale")
+        out = self._eval_one(self.target_expr, self._env(self.network_inputs, Xr), Xr.shape[0], "phi_u/u_scale")
         return out[0] if single else out
 
     def target_gradient(self, X: Any) -> np.ndarray:
         """Gradient of phi_u / u_scale w.r.t. the network inputs: (N x d) -> (N x d)."""
-        Xr, single = self._rows(X, len(self.network_inputs), "network input")
-        out = self._eval_columns(self.target_gradient_exprs, self._input_env(Xr), Xr.shape[0], "grad(phi_u/u_scale)")
-        return out[0] if single else out
+        names = self.network_inputs
+        return self._columns_at(X, names, len(names), "network input", self.target_gradient_exprs,
+                                "grad(phi_u/u_scale)")
 
     # -- rigorous --------------------------------------------------------------------------------
     def input_box(self, lower: Sequence[Scalar], upper: Sequence[Scalar]) -> dict[str, Interval]:

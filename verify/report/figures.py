@@ -9,7 +9,7 @@ figure does not apply (e.g. no gain, or a dimension it cannot draw).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -241,14 +241,20 @@ def _draw_vtilde(ax: Any, subject: Subject, an: Analysis, axes: tuple[int, int],
 # ------------------------------------------------------------------------------------------------
 # Fig. Quad1DBall: Z_K, its boundary and the ellipsoid
 # ------------------------------------------------------------------------------------------------
-def _touch_point(subject: Subject) -> np.ndarray | None:
-    lu = subject.level_upper
-    if lu is None or lu.get("point") is None:
+def _record_point(record: Mapping[str, Any] | None) -> np.ndarray | None:
+    """The ``point`` of a certificate record (``level_upper``, ``epsilon_lower``) as floats, or
+    None when the record or its point is missing or not numeric."""
+    if record is None or record.get("point") is None:
         return None
     try:
-        return np.array([float(x) for x in lu["point"]])
+        return np.array([float(x) for x in record["point"]])
     except (TypeError, ValueError):
         return None
+
+
+def _touch_point(subject: Subject) -> np.ndarray | None:
+    """The point that bounds the level from above (``level_upper.point``), if recorded."""
+    return _record_point(subject.level_upper)
 
 
 def _zk_box(subject: Subject, an: Analysis) -> tuple[np.ndarray, np.ndarray]:
@@ -494,16 +500,6 @@ def fig_invariance(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # The error-bound proof at a glance
 # ------------------------------------------------------------------------------------------------
-def _witness(subject: Subject) -> np.ndarray | None:
-    el = subject.epsilon_lower
-    if el is None or el.get("point") is None:
-        return None
-    try:
-        return np.array([float(x) for x in el["point"]])
-    except (TypeError, ValueError):
-        return None
-
-
 def worst_leaf(subject: Subject) -> dict[str, Any] | None:
     """The worst leaf as recorded by the producer (summary.epsilon_certificate.worst_leaf)."""
     s = subject.summary.get("epsilon_certificate")
@@ -525,7 +521,7 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
     rel = (tree.upper - tree.lower) / np.maximum(subject.upper - subject.lower, 1e-300)
     order = np.argsort(np.log2(rel).mean(axis=0), kind="stable")
     axes = (int(min(order[:2])), int(max(order[:2]))) if d >= 2 else (0, 0)
-    wit = _witness(subject)
+    wit = _record_point(subject.epsilon_lower)
     wl = worst_leaf(subject)
     fig = _figure(13.0, 4.0)
     ax1 = fig.add_subplot(1, 3, 1)
@@ -584,6 +580,22 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Tightness: level against the exact-constraint limit
 # ------------------------------------------------------------------------------------------------
+def _phi_ratio(subject: Subject, Z: np.ndarray) -> np.ndarray:
+    """|phi_u(z, Kz)| / u_bar at rows Z (NaN where phi_u is undefined)."""
+    assert subject.model is not None and subject.gain is not None
+    model, K = subject.model, np.asarray(subject.gain.K)
+    try:
+        u = np.asarray(model.phi_u(Z, Z @ K), dtype=float)
+    except DomainError:
+        u = np.full(len(Z), np.nan)
+        for k in range(len(Z)):
+            try:
+                u[k] = float(model.phi_u(Z[k:k + 1], Z[k:k + 1] @ K)[0])
+            except DomainError:
+                pass
+    return np.abs(u) / subject.u_bar
+
+
 def _along(subject: Subject, direction: np.ndarray,
            cs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """|phi_u(z, Kz)|/u_bar, (|N(Tz)| + eps)/(u_bar/u_scale) (None without a network) and 'inside the
@@ -591,20 +603,11 @@ def _along(subject: Subject, direction: np.ndarray,
     from verify.regions import flat_to_input_map
 
     assert subject.gain is not None and subject.model is not None and subject.epsilon is not None
-    model, net = subject.model, subject.network
+    net = subject.network
     K = np.asarray(subject.gain.K)
     Z = np.sqrt(cs)[:, None] * direction[None, :]
     if net is None:
-        try:
-            u = np.asarray(model.phi_u(Z, Z @ K), dtype=float)
-        except DomainError:
-            u = np.full(len(Z), np.nan)
-            for k in range(len(Z)):
-                try:
-                    u[k] = float(model.phi_u(Z[k:k + 1], Z[k:k + 1] @ K)[0])
-                except DomainError:
-                    pass
-        return np.abs(u) / subject.u_bar, None, np.ones(len(Z), dtype=bool)
+        return _phi_ratio(subject, Z), None, np.ones(len(Z), dtype=bool)
     T = flat_to_input_map(net.inputs, K)
     Xin = Z @ T.T
     exact = np.abs(_target(subject, Xin) * subject.u_scale) / subject.u_bar
@@ -743,22 +746,6 @@ def fig_controllers(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Direct-method certificates: the exact admissible set and the direct box tree
 # ------------------------------------------------------------------------------------------------
-def _phi_ratio(subject: Subject, Z: np.ndarray) -> np.ndarray:
-    """|phi_u(z, Kz)| / u_bar at rows Z (NaN where phi_u is undefined)."""
-    assert subject.model is not None and subject.gain is not None
-    model, K = subject.model, np.asarray(subject.gain.K)
-    try:
-        u = np.asarray(model.phi_u(Z, Z @ K), dtype=float)
-    except DomainError:
-        u = np.full(len(Z), np.nan)
-        for k in range(len(Z)):
-            try:
-                u[k] = float(model.phi_u(Z[k:k + 1], Z[k:k + 1] @ K)[0])
-            except DomainError:
-                pass
-    return np.abs(u) / subject.u_bar
-
-
 @_figure_doc
 def fig_direct(subject: Subject, an: Analysis, path: Path) -> str:
     """Draw the direct method's certified ellipsoid against the exact input constraint on phi_u."""

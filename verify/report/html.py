@@ -105,8 +105,10 @@ _TABLE_SECTIONS = {
                      "admissible set (arb enclosure of phi_u(z, Kz) within ±u_bar)."),
     "epsilon-proof": ("The error-bound proof at a glance",
                       "The certificate's <code>proof.epsilon_tree</code> bisects the workspace at midpoints; on every "
-                      "leaf box the kernel re-evaluates a rigorous mean-value enclosure of |phi_u/u_scale − N| (arb "
-                      "balls, exact network weights) and checks it against ε."),
+                      "leaf box the kernel re-evaluates a rigorous enclosure of |phi_u/u_scale − N| (arb balls, exact "
+                      "network weights) and checks it against ε: first order (mean value, Clarke gradient of N) or "
+                      "second order (a Taylor model of phi_u with an interval Hessian; N exact on each activation "
+                      "piece of the box, bounded by weak LP duality with the certificate's multipliers)."),
     "tightness": ("Tightness",
                   "How much of the exact constraint |phi_u(z, Kz)| ≤ u_bar the certified ellipsoid uses: the level "
                   "against the largest level for which E(P, c) satisfies the exact constraint (by ray casting on "
@@ -300,7 +302,7 @@ def epsilon_section(subject: Subject, an: Analysis) -> str:
     names = subject.network.inputs
     widths = tree.upper - tree.lower
     rows = [
-        ("leaf boxes", str(tree.leaves)),
+        ("leaf boxes", f"{tree.leaves} ({list(tree.kinds).count('first')} first-order, {list(tree.kinds).count('taylor')} second-order)"),
         ("maximum depth", str(tree.max_depth)),
         ("splits per input", ", ".join(f"{nm}: {int(s)}" for nm, s in zip(names, tree.splits))),
         ("smallest leaf width per input", ", ".join(f"{nm}: {fmt(float(w), 4)}" for nm, w in zip(names, widths.min(axis=0)))),

@@ -1,0 +1,352 @@
+"""Second-order (Taylor, kink-aware) leaves: the kernel's Hessian against finite differences, the
+leaf bound against dense samples (inside boxes that straddle kinks), the search with both rules,
+and seeded faults of the new leaf kind (a multiplier nudged or negative, the Hessian term shrunk,
+a phase split dropped, an affine piece altered, children swapped), each rejected or detected."""
+
+from __future__ import annotations
+
+import copy
+import json
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from flint import arb, ctx
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from verify.check import LeafRules, kernel, load_exact
+from verify.check.expr import evaluate2, parse_expr
+from verify.epsilon import certify_epsilon
+from verify.epsilon.claim import error_bound_claim
+from verify.epsilon.enclosure import BoxEvaluator
+from verify.epsilon.taylor import TaylorLeaves, piece_bound
+from verify.model import load_model
+from verify.network import ReluNetwork, load_network
+
+ROOT = Path(__file__).resolve().parents[2]
+QUAD = ROOT / "models" / "quad1d"
+
+
+@pytest.fixture(scope="module")
+def quad() -> tuple[Any, ReluNetwork]:
+    return load_model("quad1d"), load_network(QUAD / "network.json")
+
+
+@pytest.fixture(scope="module")
+def leaves(quad: tuple[Any, ReluNetwork]) -> TaylorLeaves:
+    model, net = quad
+    return TaylorLeaves(BoxEvaluator(model, net), error_bound_claim(model, net, "0", [-1]))
+
+
+@pytest.fixture(scope="module")
+def second(quad: tuple[Any, ReluNetwork]) -> Any:
+    model, net = quad
+    return certify_epsilon(model, net)
+
+
+def kink_box(net: ReluNetwork, neuron: int, half: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A box of half-width ``half`` centred on a point of the kink of a first-layer neuron."""
+    rng = np.random.default_rng(seed)
+    W, b = np.asarray(net.weights[0]), np.asarray(net.biases[0])
+    x = rng.uniform(-1, 1, size=W.shape[1])
+    w = W[neuron]
+    x = x - (w @ x + b[neuron]) / (w @ w) * w  # project onto w.x + b = 0
+    return x - half, x + half
+
+
+def sampled_max(model: Any, net: ReluNetwork, lo: np.ndarray, hi: np.ndarray, n: int = 4000, seed: int = 1) -> float:
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(lo, hi, size=(n, lo.size))
+    corners = np.array(np.meshgrid(*[[a, b] for a, b in zip(lo, hi)])).reshape(lo.size, -1).T
+    X = np.vstack([X, corners, (lo + hi)[None, :] / 2])
+    return float(np.max(np.abs(model.target(X) - net.forward(X))))
+
+
+def fr(x: float) -> Fraction:
+    return Fraction(x)
+
+
+def propose(leaves: TaylorLeaves, lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
+    ev = leaves.ev
+    grad_rad = ev.bounds_np(lo[None, :], hi[None, :])[3]
+    leaf = leaves.estimate(lo[None, :], hi[None, :], grad_rad)[1][0]
+    assert leaf is not None
+    return leaf
+
+
+def kernel_bound(leaves: TaylorLeaves, lo: np.ndarray, hi: np.ndarray, leaf: dict[str, Any]) -> Fraction:
+    return leaves.rules.taylor_bound([fr(x) for x in lo], [fr(x) for x in hi], load_exact(json.dumps(leaf)))
+
+
+# ------------------------------------------------------------------------------------------------
+# the kernel's second-order forward mode
+# ------------------------------------------------------------------------------------------------
+FUNCS = ["sin", "cos", "tan", "sec", "asin", "acos", "atan", "sqrt", "exp", "log"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(f=st.sampled_from(FUNCS), a=st.floats(-0.4, 0.4), b=st.floats(-0.4, 0.4), c=st.floats(-0.3, 0.3),
+       x=st.floats(-0.5, 0.5), y=st.floats(-0.5, 0.5))
+def test_hessian_encloses_finite_differences(f: str, a: float, b: float, c: float, x: float, y: float) -> None:
+    """The Hessian of ``f(a x y + b x^2 + c y + 0.5) / (1 + x^2)`` at a point (a ball of zero
+    width) contains the central finite-difference Hessian up to its truncation error."""
+    src = f"{f}({a!r}*x*y + {b!r}*x**2 + {c!r}*y + 0.5)/(1 + x**2)"
+    e = parse_expr(src, {"x": ("var", "x"), "y": ("var", "y")}, "t")
+    import math
+
+    fn = getattr(math, f) if f != "sec" else (lambda u: 1 / math.cos(u))
+
+    def g(p: float, q: float) -> float:
+        return fn(a * p * q + b * p * p + c * q + 0.5) / (1 + p * p)
+
+    with ctx.workprec(80):
+        v, grad, H = evaluate2(e, {"x": arb(fr(x).numerator) / fr(x).denominator, "y": arb(fr(y).numerator) / fr(y).denominator}, ["x", "y"])
+    h = 1e-4
+    fd = [[(g(x + h, y) - 2 * g(x, y) + g(x - h, y)) / h**2, 0.0], [0.0, (g(x, y + h) - 2 * g(x, y) + g(x, y - h)) / h**2]]
+    fd[0][1] = fd[1][0] = (g(x + h, y + h) - g(x + h, y - h) - g(x - h, y + h) + g(x - h, y - h)) / (4 * h * h)
+    assert abs(float(v.mid()) - g(x, y)) < 1e-12
+    for i in range(2):
+        for j in range(2):
+            assert abs(float(H[i][j].mid()) - fd[i][j]) < 1e-4 * (1 + abs(fd[i][j])), (i, j, H[i][j], fd[i][j])
+    assert abs(float(H[0][1].mid()) - float(H[1][0].mid())) < 1e-12
+
+
+def test_hessian_of_phi_u_matches_finite_differences(quad: tuple[Any, ReluNetwork]) -> None:
+    """The kernel's Hessian of phi_u (the embedded system) against finite differences of the
+    model's own numpy evaluation, at points of the workspace."""
+    model, net = quad
+    claim = kernel._ErrorBoundClaim(load_exact(json.dumps(error_bound_claim(model, net, "0", [-1]))))
+    rng = np.random.default_rng(3)
+    lo, hi = np.array(model.workspace[0], dtype=float), np.array(model.workspace[1], dtype=float)
+    h = 1e-4
+    for x in rng.uniform(lo * 0.9, hi * 0.9, size=(5, 3)):
+        with ctx.workprec(64):
+            _, _, H = evaluate2(claim.phi, {n: arb(fr(v).numerator) / fr(v).denominator for n, v in zip(net.inputs, x)}, list(net.inputs))
+        for i in range(3):
+            for j in range(3):
+                ei, ej = np.eye(3)[i] * h, np.eye(3)[j] * h
+                pts = np.array([x + ei + ej, x + ei - ej, x - ei + ej, x - ei - ej])
+                f = model.target(pts) * float(model.u_scale_exact)
+                fd = (f[0] - f[1] - f[2] + f[3]) / (4 * h * h)
+                assert abs(float(H[i][j].mid()) - fd) < 1e-4 * (1 + abs(fd))
+
+
+# ------------------------------------------------------------------------------------------------
+# the leaf bound
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("neuron", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("half", [0.2, 0.05])
+def test_leaf_bound_holds_on_kinks(quad: tuple[Any, ReluNetwork], leaves: TaylorLeaves, neuron: int, half: float) -> None:
+    """On a box that straddles a kink, the kernel's second-order bound is >= the sampled sup error
+    (soundness), and its excess over it shrinks quadratically with the box size."""
+    model, net = quad
+    lo, hi = kink_box(net, neuron, half, seed=neuron)
+    leaf = propose(leaves, lo, hi)
+    assert any("split" in n for n in leaf["taylor"])
+    ub = float(kernel_bound(leaves, lo, hi, leaf))
+    assert ub >= sampled_max(model, net, lo, hi)
+
+
+def test_leaf_bound_converges_quadratically(quad: tuple[Any, ReluNetwork], leaves: TaylorLeaves) -> None:
+    """Halving a kink-straddling box divides the excess of the bound over the sampled sup by four
+    or more (at least 3.5 here); the first-order rule's excess is twenty times larger or more."""
+    model, net = quad
+    ev = leaves.ev
+    excess2, excess1 = [], []
+    for half in (0.08, 0.04, 0.02):
+        lo, hi = kink_box(net, 1, half, seed=7)
+        s = sampled_max(model, net, lo, hi, n=20000)
+        excess2.append(float(kernel_bound(leaves, lo, hi, propose(leaves, lo, hi))) - s)
+        excess1.append(ev_first(ev, lo, hi) - s)
+    assert excess2[0] / excess2[1] > 3.5 and excess2[1] / excess2[2] > 3.5, excess2
+    assert all(e1 > 20 * e2 for e1, e2 in zip(excess1, excess2)), (excess1, excess2)
+
+
+def ev_first(ev: BoxEvaluator, lo: np.ndarray, hi: np.ndarray) -> float:
+    return float(ev.leaf_bound_box([fr(x) for x in lo], [fr(x) for x in hi]).upper())
+
+
+def test_piece_bound_is_the_lp_optimum() -> None:
+    """The multipliers of one and of two split rows give the LP optimum (checked by vertex
+    enumeration of the box cut by the rows, sampled finely)."""
+    rng = np.random.default_rng(0)
+    for k in (1, 2):
+        for _ in range(20):
+            d = 3
+            c = rng.normal(size=d)
+            r = rng.uniform(0.1, 1.0, size=d)
+            rows = [(rng.normal(size=d), float(rng.uniform(-0.2, 0.5))) for _ in range(k)]
+            val, y = piece_bound(0.3, c, rows, r)
+            assert all(v >= 0 for v in y)
+            U = rng.uniform(-r, r, size=(200000, d))
+            ok = np.all([U @ a <= bb for a, bb in rows], axis=0)
+            if ok.any():
+                best = 0.3 + float(np.max(U[ok] @ c))
+                assert val >= best - 1e-9
+                assert val <= best + 0.05 * (1 + abs(best))
+
+
+# ------------------------------------------------------------------------------------------------
+# the search
+# ------------------------------------------------------------------------------------------------
+def test_second_order_tree_is_small_and_checks(quad: tuple[Any, ReluNetwork], second: Any) -> None:
+    model, net = quad
+    first = certify_epsilon(model, net, rule="first", max_leaves=2000, target_ratio=1.05)
+    assert second.target_met and second.ratio <= 1.01
+    assert second.leaves < 1000 < first.leaves or first.status == "budget_exhausted"
+    assert any(isinstance(t, dict) for t in second.tree)
+    from verify.audit import kernel_check_epsilon
+
+    assert kernel_check_epsilon(model, net, second.epsilon, second.tree) == second.leaves
+    assert second.epsilon_float >= sampled_max(model, net, np.array([-3.2, -2.3, -1.6]), np.array([3.2, 2.3, 1.6]), n=50000)
+
+
+def test_second_order_tree_is_deterministic(quad: tuple[Any, ReluNetwork], second: Any) -> None:
+    model, net = quad
+    again = certify_epsilon(model, net)
+    assert json.dumps(list(again.tree)) == json.dumps(list(second.tree)) and again.epsilon == second.epsilon
+
+
+def test_rule_is_validated(quad: tuple[Any, ReluNetwork]) -> None:
+    from verify.errors import InputError
+
+    model, net = quad
+    with pytest.raises(InputError, match="rule"):
+        certify_epsilon(model, net, rule="third")  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------------------------
+# seeded faults of the new leaf kind
+# ------------------------------------------------------------------------------------------------
+def one_leaf_claim(model: Any, net: ReluNetwork, lo: np.ndarray, hi: np.ndarray, leaf: Any, eps: Fraction) -> dict[str, Any]:
+    """A claim whose workspace is one box, tiled by one leaf (the model's workspace replaced)."""
+    doc = error_bound_claim(model, net, str(eps), [leaf])
+    doc["workspace"] = {"lower": [str(fr(x)) for x in lo], "upper": [str(fr(x)) for x in hi]}
+    doc["system"] = dict(doc["system"], workspace={n: [str(fr(a)), str(fr(b))] for n, a, b in zip(net.inputs, lo, hi)})
+    return doc
+
+
+def check_claim(doc: dict[str, Any]) -> int:
+    from verify.check import check_error_bound
+
+    return check_error_bound(load_exact(json.dumps(doc)))
+
+
+@pytest.fixture(scope="module")
+def tight(quad: tuple[Any, ReluNetwork], leaves: TaylorLeaves) -> tuple[np.ndarray, np.ndarray, dict[str, Any], Fraction]:
+    """A kink box, its proposed leaf (one split), and epsilon equal to the kernel's bound."""
+    model, net = quad
+    lo, hi = kink_box(net, 1, 0.1, seed=11)
+    lo, hi = np.array([float(fr(x)) for x in lo]), np.array([float(fr(x)) for x in hi])
+    leaf = propose(leaves, lo, hi)
+    assert sum("split" in n for n in leaf["taylor"]) == 1
+    return lo, hi, leaf, kernel_bound(leaves, lo, hi, leaf)
+
+
+def test_tight_leaf_is_accepted(quad: tuple[Any, ReluNetwork], tight: Any) -> None:
+    model, net = quad
+    lo, hi, leaf, eps = tight
+    assert check_claim(one_leaf_claim(model, net, lo, hi, leaf, eps)) == 1
+    with pytest.raises(kernel.CheckFailure, match="exceeds epsilon"):
+        check_claim(one_leaf_claim(model, net, lo, hi, leaf, eps * (1 - Fraction(1, 10**9))))
+
+
+def binding(model: Any, net: ReluNetwork, lo: np.ndarray, hi: np.ndarray, leaf: dict[str, Any]) -> tuple[int, str]:
+    """The (node position, multiplier key) of the piece and sign whose bound is the largest."""
+    claim = kernel._ErrorBoundClaim(load_exact(json.dumps(error_bound_claim(model, net, "0", [-1]))))
+    with ctx.workprec(kernel.PREC):
+        bounds = claim.taylor_leaf([fr(x) for x in lo], [fr(x) for x in hi], load_exact(json.dumps(leaf)), None, "leaf")
+    k = max(range(len(bounds)), key=lambda i: bounds[i].upper())
+    pieces = [p for p, n in enumerate(leaf["taylor"]) if "y+" in n]
+    return pieces[k // 2], ("y+", "y-")[k % 2]
+
+
+def test_nudged_multiplier_is_rejected(quad: tuple[Any, ReluNetwork], tight: Any) -> None:
+    """The multiplier of the binding piece and sign moved (relatively, or from 0) raises the bound
+    above epsilon; a negative multiplier is refused whatever epsilon."""
+    model, net = quad
+    lo, hi, leaf, eps = tight
+    pos, key = binding(model, net, lo, hi, leaf)
+    y = leaf["taylor"][pos][key][0]
+    for moved in ([y * 1.01 + 1e-3], [y * 0.99] if y > 0 else [1e-3]):
+        bad = copy.deepcopy(leaf)
+        bad["taylor"][pos][key] = moved
+        with pytest.raises(kernel.CheckFailure, match="exceeds epsilon"):
+            check_claim(one_leaf_claim(model, net, lo, hi, bad, eps))
+    bad = copy.deepcopy(leaf)
+    bad["taylor"][pos][key] = [-0.001]
+    with pytest.raises(kernel.CheckFailure, match="non-negative"):
+        check_claim(one_leaf_claim(model, net, lo, hi, bad, eps * 10))
+
+
+def test_dropped_phase_split_is_rejected(quad: tuple[Any, ReluNetwork], tight: Any) -> None:
+    model, net = quad
+    lo, hi, leaf, eps = tight
+    nodes = leaf["taylor"]
+    dropped = {"taylor": [{"y+": [], "y-": []}]}  # the straddling neuron neither split nor proven
+    with pytest.raises(kernel.CheckFailure, match="neither split nor of a sign proven"):
+        check_claim(one_leaf_claim(model, net, lo, hi, dropped, eps * 10))
+    with pytest.raises(kernel.CheckFailure):
+        check_claim(one_leaf_claim(model, net, lo, hi, {"taylor": nodes[:2]}, eps * 10))  # a piece missing
+    with pytest.raises(kernel.CheckFailure, match="after every phase"):
+        check_claim(one_leaf_claim(model, net, lo, hi, {"taylor": nodes + [nodes[-1]]}, eps * 10))
+    with pytest.raises(kernel.CheckFailure, match="split twice"):
+        check_claim(one_leaf_claim(model, net, lo, hi, {"taylor": [nodes[0], nodes[0]] + nodes[1:]}, eps * 10))
+
+
+def test_swapped_children_are_rejected(quad: tuple[Any, ReluNetwork], tight: Any) -> None:
+    """The multipliers of the two pieces exchanged (the kernel reads the inactive piece first)."""
+    model, net = quad
+    lo, hi, leaf, eps = tight
+    n = leaf["taylor"]
+    swapped = {"taylor": [n[0], n[2], n[1]]}
+    assert n[1] != n[2]
+    with pytest.raises(kernel.CheckFailure, match="exceeds epsilon"):
+        check_claim(one_leaf_claim(model, net, lo, hi, swapped, eps))
+
+
+def test_altered_affine_piece_is_rejected(quad: tuple[Any, ReluNetwork], tight: Any) -> None:
+    """The network changed under the leaf: the output bias moved by 1e-7 against the binding sign
+    (every affine piece shifted), or the split neuron's outgoing weight scaled on its active piece:
+    the same leaf no longer proves the same epsilon."""
+    model, net = quad
+    lo, hi, leaf, eps = tight
+    pos, key = binding(model, net, lo, hi, leaf)
+    b_out = np.array(net.biases[-1], dtype=float)
+    b_out[0] += 1e-7 if key == "y-" else -1e-7  # raises s (t - N) for the binding sign s
+    bad = net.with_layers(list(net.weights), [*net.biases[:-1], b_out])
+    with pytest.raises(kernel.CheckFailure, match="exceeds epsilon"):
+        check_claim(one_leaf_claim(model, bad, lo, hi, leaf, eps))
+    active = pos == max(p for p, n in enumerate(leaf["taylor"]) if "y+" in n)
+    if active:
+        rejected = 0
+        for scale in (1.01, 0.99):
+            W1 = np.array(net.weights[1])
+            W1[0, 1] *= scale
+            try:
+                check_claim(one_leaf_claim(model, net.with_layers([net.weights[0], W1], net.biases), lo, hi, leaf, eps))
+            except kernel.CheckFailure:
+                rejected += 1
+        assert rejected >= 1
+
+
+def test_shrunk_hessian_would_be_detected(quad: tuple[Any, ReluNetwork], leaves: TaylorLeaves, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A kernel whose Taylor remainder were shrunk (Hessian scaled by 0) would accept bounds below
+    the sampled sup on a box where the target curves: the soundness test above would fail."""
+    model, net = quad
+    lo, hi = np.array([-3.2, -2.3, -1.6]), np.array([0.0, 0.0, 0.0])
+    leaf = propose(leaves, lo, hi)
+    honest = float(kernel_bound(leaves, lo, hi, leaf))
+    s = sampled_max(model, net, lo, hi, n=20000)
+    assert honest >= s
+    real = kernel.evaluate2
+
+    def shrunk(*a: Any, **k: Any) -> Any:
+        v, g, H = real(*a, **k)
+        return v, g, [[h * 0 for h in row] for row in H]
+
+    monkeypatch.setattr(kernel, "evaluate2", shrunk)
+    assert float(kernel_bound(leaves, lo, hi, leaf)) < s

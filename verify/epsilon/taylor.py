@@ -1,0 +1,262 @@
+r"""Second-order, kink-aware leaves of the certified tree: a Taylor model of the target and the
+network handled exactly, piece by piece.
+
+On a box :math:`B = [m - r, m + r]` the target :math:`t = \varphi_u/u_s` is
+:math:`t(x) = t(m) + \nabla t(m)(x - m) + R(x)` with :math:`|R| \le \rho = \tfrac12 \sum_{ij}
+|H_{ij}(B)| r_i r_j` (an interval Hessian over the box). The network is affine on each *phase
+piece* of the box: the neurons whose sign over the box is not proven are split, layer by layer,
+into ``pre <= 0`` and ``pre >= 0``. On a piece with split rows :math:`a_k (x - m) \le b_k` and
+:math:`N(x) = n_0 + n (x - m)`, weak duality with the box kept as the domain gives, for any
+multipliers :math:`y \ge 0` and each sign :math:`s`,
+
+.. math::
+    \sup_{\text{piece}} s\,(t - N) \;\le\; s (t(m) - n_0) + \sum_k y_k b_k
+    + \sum_i \Big| s (\nabla t(m)_i - n_i) - \sum_k y_k a_{ki} \Big| r_i + \rho .
+
+The bound converges quadratically in the box size, across kinks too (the first-order rule of
+:mod:`verify.epsilon.enclosure` is first order wherever a box straddles a kink). This module
+*proposes* such leaves (the phase tree and the multipliers, found in floating point: a closed form
+for one split row, a small LP through :func:`verify.solvers.lp.solve_lp` for more); the number
+published is the trusted kernel's own evaluation of the leaf
+(:class:`verify.check.LeafRules`, the rule of ``verify.check.kernel`` item 7b), so a leaf is
+never claimed tighter than it is checked.
+
+A leaf, as written in ``proof.epsilon_tree``::
+
+    {"taylor": [{"split": [0, 3]}, {"y+": [0.0123], "y-": [0]}, {"y+": [0], "y-": [0.5]}]}
+
+(the phase tree in pre-order: a split of neuron 3 of layer 0, its ``pre <= 0`` piece, then its
+``pre >= 0`` piece, each with one multiplier per split row on its path).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from flint import fmpq
+
+from verify.check import CheckFailure, LeafRules, load_exact
+from verify.epsilon.program import EnclosureUndefined
+from verify.numeric.exact import exact_str
+from verify.numeric.tolerances import EPSILON_CLARKE_STABLE_TOL
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.epsilon.enclosure import BoxEvaluator
+
+__all__ = ["TaylorLeaves", "MAX_PIECES"]
+
+#: Largest number of phase pieces a proposed leaf may have (beyond it the box is split instead).
+MAX_PIECES = 16
+#: Significant digits of a published multiplier (any ``y >= 0`` is valid: this costs tightness only).
+MULTIPLIER_DIGITS = 10
+
+
+def _short(y: float) -> float:
+    """``y >= 0`` rounded to :data:`MULTIPLIER_DIGITS` significant digits (its ``repr`` is the
+    short decimal the certificate states)."""
+    return 0.0 if y <= 0 else float(f"{y:.{MULTIPLIER_DIGITS}g}")
+
+
+def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float]], r: np.ndarray) -> tuple[float, list[float]]:
+    r"""Multipliers ``y >= 0`` for :math:`\max c_0 + c\,u` over :math:`\{|u_i| \le r_i,\ a_k u \le b_k\}`
+    and the weak-duality bound they give (floats, not rigorous).
+
+    Parameters
+    ----------
+    c0, c
+        The affine objective.
+    rows
+        The split rows ``(a_k, b_k)``.
+    r
+        The half-widths of the box.
+
+    Returns
+    -------
+    tuple
+        ``(bound, y)``: ``bound = c0 + sum y_k b_k + sum_i |c_i - sum_k y_k a_ki| r_i`` with the
+        (rounded) ``y``. Exact dual optimum for no row and one row (the dual is a convex
+        piecewise-linear function of one variable, minimal at 0 or a breakpoint); an LP for more.
+    """
+    k = len(rows)
+    if k == 0:
+        return c0 + float(np.abs(c) @ r), []
+    A = np.array([a for a, _ in rows])
+    b = np.array([bb for _, bb in rows])
+
+    def dual(y: np.ndarray) -> float:
+        return c0 + float(y @ b) + float(np.abs(c - y @ A) @ r)
+
+    if k == 1:
+        a = A[0]
+        slope = b[0] + float(np.abs(a) @ r)
+        if slope < 0:  # the piece is empty: the bound decreases without end
+            y1 = (abs(c0) + float(np.abs(c) @ r) + 1.0) / -slope
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                br = np.where(a != 0, c / a, -1.0)
+            cand = np.concatenate([[0.0], br[br > 0]])
+            vals = c0 + cand * b[0] + np.abs(c[None, :] - cand[:, None] * a[None, :]) @ r
+            y1 = float(cand[int(np.argmin(vals))])
+        y = [_short(y1)]
+        return dual(np.array(y)), y
+    # the dual LP: min sum y b + sum s r  s.t.  s_i >= +-(c - A'y)_i, 0 <= y <= cap, s >= 0
+    from verify.solvers.lp import solve_lp
+
+    d = c.size
+    scale = abs(c0) + float(np.abs(c) @ r) + 1.0
+    anorm = np.abs(A) @ r + np.abs(b)
+    cap = 1e6 * scale / np.maximum(anorm, 1e-300)
+    cost = np.concatenate([b, r])
+    M = np.zeros((2 * d, k + d))
+    M[:d, :k], M[:d, k:] = A.T, np.eye(d)
+    M[d:, :k], M[d:, k:] = -A.T, np.eye(d)
+    res = solve_lp(cost, M, np.concatenate([c, -c]), np.full(2 * d, np.inf),
+                   np.zeros(k + d), np.concatenate([cap, np.full(d, np.inf)]))
+    if res.status != "optimal" or res.x is None:
+        return float("inf"), [0.0] * k
+    y = [_short(float(v)) for v in res.x[:k]]
+    return dual(np.array(y)), y
+
+
+class TaylorLeaves:
+    """Proposes second-order leaves for boxes and has the kernel evaluate them.
+
+    Parameters
+    ----------
+    ev
+        The box evaluator (model, network, compiled target).
+    doc
+        The error-bound claim document of the model and network (see
+        :func:`verify.epsilon.claim.error_bound_claim`), from which the kernel's leaf rule is built.
+    stable_tol
+        Relative tolerance of the phase classification (a neuron whose range over the box is
+        within ``stable_tol`` times its size of 0 is split), so that every sign taken as proven
+        here is proven by the kernel.
+    max_pieces
+        Largest number of phase pieces of a leaf (:data:`MAX_PIECES`).
+    """
+
+    def __init__(self, ev: BoxEvaluator, doc: dict[str, Any], *, stable_tol: float = EPSILON_CLARKE_STABLE_TOL,
+                 max_pieces: int = MAX_PIECES) -> None:
+        self.ev = ev
+        self.rules = LeafRules(load_exact(json.dumps(doc), "error-bound claim"))
+        self.stable_tol = stable_tol
+        self.max_pieces = max_pieces
+        self.W = ev.W
+        self.b = ev.b
+
+    # -- floats ----------------------------------------------------------------------------------
+    def estimate(self, lo: np.ndarray, hi: np.ndarray, grad_rad: np.ndarray) -> tuple[np.ndarray, list[dict[str, Any] | None]]:
+        """Float estimates of the second-order bound for boxes (rows of ``lo``, ``hi``) and the
+        proposed leaves (``None`` where none is proposed: too many pieces, phi_u undefined).
+
+        ``grad_rad`` is the radius of the target's gradient ball over each box (from
+        :meth:`~verify.epsilon.program.Program.eval_np`, divided by ``u_scale``); the Taylor
+        remainder is estimated by ``1/2 sum_i grad_rad_i r_i`` (the rigorous one uses the Hessian).
+        """
+        ev = self.ev
+        mid = (lo + hi) / 2
+        rad = (hi - lo) / 2
+        N = mid.shape[0]
+        _, _, g0, _ = ev.prog.eval_np(mid, np.zeros_like(mid))
+        t0 = ev.prog.eval_np(mid, None)[0] / ev.us_f
+        g0 = g0 / ev.us_f
+        rho = 0.5 * np.sum(np.where(np.isfinite(grad_rad), grad_rad, np.inf) * rad, axis=1)
+        out = np.full(N, np.inf)
+        nodes: list[dict[str, Any] | None] = [None] * N
+        pats = ev.clarke_patterns(lo, hi, self.stable_tol)
+        stable = ~(pats == 2).any(axis=1)
+        ok = np.isfinite(t0) & np.isfinite(rho) & np.isfinite(g0).all(axis=1)
+        if (stable & ok).any():
+            s = np.flatnonzero(stable & ok)
+            nm, _ = ev.clarke_np(lo[s], hi[s])
+            e0 = t0[s] - ev.net.forward(mid[s])
+            out[s] = np.abs(e0) + np.sum(np.abs(g0[s] - nm) * rad[s], axis=1) + rho[s]
+            leaf = {"taylor": [{"y+": [], "y-": []}]}
+            for i in s:
+                nodes[i] = leaf
+        for i in np.flatnonzero(~stable & ok):
+            bnd, node = self.propose(mid[i], rad[i], float(t0[i]), g0[i], float(rho[i]))
+            out[i], nodes[i] = bnd, node
+        return out, nodes
+
+    def propose(self, m: np.ndarray, r: np.ndarray, t0: float, g0: np.ndarray, rho: float) -> tuple[float, dict[str, Any] | None]:
+        """The phase tree and multipliers for one box (midpoint ``m``, half-widths ``r``), given
+        the target's value ``t0`` and gradient ``g0`` at ``m`` and the remainder ``rho``.
+
+        Returns
+        -------
+        tuple
+            ``(bound, leaf)``: the float bound and the ``{"taylor": [...]}`` leaf, or
+            ``(inf, None)`` beyond :attr:`max_pieces` pieces.
+        """
+        W, b = self.W, self.b
+        last = len(W) - 1
+        d = m.size
+        nodes: list[dict[str, Any]] = []
+        worst = -np.inf
+        pieces = 0
+        tol = self.stable_tol
+
+        def pre(k: int, post: np.ndarray) -> np.ndarray:
+            F = W[k] @ post
+            F[:, 0] += b[k]
+            return F
+
+        def walk(k: int, F: np.ndarray, rows: list[tuple[np.ndarray, float]], split: dict[int, bool]) -> bool:
+            nonlocal worst, pieces
+            while k < last:
+                spread = np.abs(F[:, 1:]) @ r
+                size = np.abs(F[:, 0]) + spread
+                lo_, hi_ = F[:, 0] - spread, F[:, 0] + spread
+                act = lo_ > tol * size
+                dead = hi_ < -tol * size
+                open_ = [j for j in range(F.shape[0]) if j not in split and not act[j] and not dead[j]]
+                if open_:
+                    j = open_[0]
+                    nodes.append({"split": [k, j]})
+                    a = F[j, 1:].copy()
+                    if not walk(k, F, rows + [(a, -float(F[j, 0]))], {**split, j: False}):
+                        return False
+                    return walk(k, F, rows + [(-a, float(F[j, 0]))], {**split, j: True})
+                on = np.array([split.get(j, bool(act[j])) for j in range(F.shape[0])], dtype=float)
+                k += 1
+                F = pre(k, F * on[:, None])
+                split = {}
+            pieces += 1
+            if pieces > self.max_pieces:
+                return False
+            leaf: dict[str, Any] = {}
+            for s, key in ((1.0, "y+"), (-1.0, "y-")):
+                val, y = piece_bound(s * (t0 - float(F[0, 0])), s * (g0 - F[0, 1:]), rows, r)
+                worst = max(worst, val + rho)
+                leaf[key] = y
+            nodes.append(leaf)
+            return True
+
+        F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
+        if not walk(0, F0, [], {}):
+            return float("inf"), None
+        return float(worst), {"taylor": nodes}
+
+    # -- rigorous --------------------------------------------------------------------------------
+    def rigorous(self, lo: Sequence[fmpq], hi: Sequence[fmpq], leaf: dict[str, Any]) -> Fraction:
+        """The kernel's bound of the leaf over the box with exact endpoints (the largest over its
+        pieces and signs, exact). Raises :class:`~verify.epsilon.program.EnclosureUndefined` where
+        the kernel's rule does not apply (phi_u may be undefined, a sign not proven)."""
+        lo_q = [Fraction(int(x.p), int(x.q)) for x in lo]
+        hi_q = [Fraction(int(x.p), int(x.q)) for x in hi]
+        node = load_exact(json.dumps(leaf), "leaf")
+        try:
+            return self.rules.taylor_bound(lo_q, hi_q, node)
+        except CheckFailure as exc:
+            raise EnclosureUndefined(str(exc)) from None
+
+
+def leaf_text(leaf: dict[str, Any]) -> str:
+    """A leaf as compact JSON (for logs and tests)."""
+    return json.dumps(leaf, separators=(",", ":"), default=exact_str)
