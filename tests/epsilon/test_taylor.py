@@ -22,7 +22,7 @@ from verify.check.expr import evaluate2, parse_expr
 from verify.epsilon import certify_epsilon
 from verify.epsilon.claim import error_bound_claim
 from verify.epsilon.enclosure import BoxEvaluator
-from verify.epsilon.taylor import TaylorLeaves, piece_bound
+from verify.epsilon.taylor import TaylorLeaves, exact_leaf, piece_bound
 from verify.model import load_model
 from verify.network import ReluNetwork, load_network
 
@@ -169,11 +169,18 @@ def ev_first(ev: BoxEvaluator, lo: np.ndarray, hi: np.ndarray) -> float:
     return float(ev.leaf_bound_box([fr(x) for x in lo], [fr(x) for x in hi]).upper())
 
 
+def test_exact_leaf_is_what_the_kernel_reads(leaves: TaylorLeaves, quad: tuple[Any, ReluNetwork]) -> None:
+    model, net = quad
+    lo, hi = kink_box(net, 2, 0.3, seed=5)
+    leaf = propose(leaves, lo, hi)
+    assert exact_leaf(leaf) == load_exact(json.dumps(leaf))
+
+
 def test_piece_bound_is_the_lp_optimum() -> None:
-    """The multipliers of one and of two split rows give the LP optimum (checked by vertex
-    enumeration of the box cut by the rows, sampled finely)."""
+    """The multipliers of one, two and three split rows give the LP optimum (against the best of
+    dense samples of the box cut by the rows)."""
     rng = np.random.default_rng(0)
-    for k in (1, 2):
+    for k in (1, 2, 3):
         for _ in range(20):
             d = 3
             c = rng.normal(size=d)

@@ -97,7 +97,7 @@ from typing import Any
 from flint import arb, ctx
 
 from .expr import DomainFailure, constant, evaluate, evaluate2, parse_expr, value
-from .network import Net, forms_range
+from .network import _ZERO, Net, forms_range
 from .numbers import (
     MAX_BISECTIONS,
     MAX_STATES,
@@ -286,23 +286,61 @@ class ErrorBound:
         # fixed, the phases of its split neurons, and its pre-activation forms on the piece
         State = tuple[list[tuple[list[arb], arb]], int, dict[int, bool], Any]
 
+        signs: dict[int, tuple[Any, list[bool | None]]] = {}  # id(F) -> (F, proven sign of each row)
+
+        def proven(F: Any) -> list[bool | None]:
+            hit = signs.get(id(F))
+            if hit is None:
+                out: list[bool | None] = []
+                for r in range(F.nrows()):
+                    low, high = forms_range(F, r, rad)
+                    out.append(True if low >= 0 else False if high <= 0 else None)
+                hit = signs[id(F)] = (F, out)  # F kept alive: its id stays unique
+            return hit[1]
+
+        w_out = net.Wa[-1][0]
+        bases: dict[int, list[arb]] = {}  # id(F) of the last hidden layer -> the output form of its proven-active rows
+
+        def output_form(F: Any, split: dict[int, bool], pw: str) -> list[arb]:
+            """The output's affine form on the piece when F holds the last hidden layer: the
+            proven-active rows' part (once per F) plus the active split rows'."""
+            sg = proven(F)
+            base = bases.get(id(F))
+            if base is None:  # independent of the piece: F and its proven signs only
+                base = [net.ba[-1][0]] + [_ZERO] * d
+                for r in range(widths[-1]):
+                    if sg[r] is True:
+                        base = [v + w_out[r] * F[r, c] for c, v in enumerate(base)]
+                bases[id(F)] = base
+            for r in range(widths[-1]):
+                if r not in split and sg[r] is None:
+                    raise CheckFailure("epsilon", f"{pw}: neuron {(last - 1, r)} is neither split nor of a sign proven on the box")
+            out = list(base)
+            for r, on in split.items():  # the piece's phase of a split neuron, not its proven sign
+                if on and sg[r] is not True:
+                    out = [v + w_out[r] * F[r, c] for c, v in enumerate(out)]
+                elif not on and sg[r] is True:
+                    out = [v - w_out[r] * F[r, c] for c, v in enumerate(out)]
+            return out
+
         def complete(state: State, upto: int, pw: str) -> State:
             """Close the layers before ``upto``: each neuron not split must have a sign proven
             over the box by its affine form on the piece."""
             rows, k, split, F = state
             while k < upto:
-                post = F.__class__(F.nrows(), F.ncols())
+                if k == last - 1 and upto == last:
+                    return rows, last, {}, output_form(F, split, pw)
+                mask = F.__class__(F.nrows(), F.nrows())  # diagonal: 1 for an active neuron
+                sg = proven(F)
                 for r in range(widths[k]):
                     on = split.get(r)
                     if on is None:
-                        low, high = forms_range(F, r, rad)
-                        if low >= 0:
-                            on = True
-                        elif not high <= 0:
+                        on = sg[r]
+                        if on is None:
                             raise CheckFailure("epsilon", f"{pw}: neuron {(k, r)} is neither split nor of a sign proven on the box")
                     if on:
-                        for c in range(d + 1):
-                            post[r, c] = F[r, c]
+                        mask[r, r] = 1
+                post = mask * F
                 k += 1
                 split = {}
                 F = net.pre_forms(k, post, mid)
@@ -335,18 +373,19 @@ class ErrorBound:
                 continue
             rows, k, split, F = complete(state, last, pw)
             keys(pn, pw, required={"y+", "y-"})
-            # on this piece N(x) = F[0, 0] + sum_i F[0, i+1] (x_i - mid_i)
+            nf = F if isinstance(F, list) else [F[0, c] for c in range(d + 1)]
+            # on this piece N(x) = nf[0] + sum_i nf[i+1] (x_i - mid_i)
             for s, key in ((1, "y+"), (-1, "y-")):
                 ys = vec(pn[key], len(rows), f"{pw}.{key}")
-                if any(v < 0 for v in ys):
+                if any(v.numerator < 0 for v in ys):
                     raise CheckFailure("epsilon", f"{pw}.{key}: multipliers must be non-negative")
-                ya = [exact(v) for v in ys]
-                ub = s * (t0 - F[0, 0]) + rho
-                for y, (_, rhs) in zip(ya, rows):
+                used = [(exact(v), row) for v, row in zip(ys, rows) if v.numerator]  # y_k = 0 adds nothing
+                ub = s * (t0 - nf[0]) + rho
+                for y, (_, rhs) in used:
                     ub += y * rhs
                 for i in range(d):
-                    c = s * (g0[i] - F[0, i + 1])
-                    for y, (coef, _) in zip(ya, rows):
+                    c = s * (g0[i] - nf[i + 1])
+                    for y, (coef, _) in used:
                         c -= y * coef[i]
                     ub += abs(c) * rad[i]
                 if eps_a is not None and not ub <= eps_a:

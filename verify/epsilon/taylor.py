@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from itertools import combinations
+from math import comb
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
@@ -41,16 +43,18 @@ from flint import fmpq
 
 from verify.check import CheckFailure, LeafRules, load_exact
 from verify.epsilon.program import EnclosureUndefined
-from verify.numeric.exact import exact_str
 from verify.numeric.tolerances import EPSILON_CLARKE_STABLE_TOL
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.epsilon.enclosure import BoxEvaluator
 
-__all__ = ["TaylorLeaves", "MAX_PIECES"]
+__all__ = ["MAX_PIECES", "TaylorLeaves", "exact_leaf", "piece_bound"]
 
 #: Largest number of phase pieces a proposed leaf may have (beyond it the box is split instead).
-MAX_PIECES = 16
+MAX_PIECES = 128
+#: Largest number of candidate vertices of the dual (``C(d + k, k)`` for ``k`` split rows in ``d``
+#: inputs) enumerated; beyond it the dual is an LP.
+MAX_VERTICES = 2000
 #: Significant digits of a published multiplier (any ``y >= 0`` is valid: this costs tightness only).
 MULTIPLIER_DIGITS = 10
 
@@ -103,6 +107,11 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
             y1 = float(cand[int(np.argmin(vals))])
         y = [_short(y1)]
         return dual(np.array(y)), y
+    if comb(c.size + k, k) <= MAX_VERTICES:
+        y_v = _dual_vertices(c, A, b, r)
+        if y_v is not None:
+            y = [_short(float(v)) for v in y_v]
+            return dual(np.array(y)), y
     # the dual LP: min sum y b + sum s r  s.t.  s_i >= +-(c - A'y)_i, 0 <= y <= cap, s >= 0
     from verify.solvers.lp import solve_lp
 
@@ -120,6 +129,28 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
         return float("inf"), [0.0] * k
     y = [_short(float(v)) for v in res.x[:k]]
     return dual(np.array(y)), y
+
+
+def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+    """The minimiser of the dual ``phi(y) = y b + sum_i r_i |c_i - (A'y)_i|`` over ``y >= 0`` among
+    the vertices of its arrangement: ``phi`` is convex and piecewise linear, its pieces separated
+    by the hyperplanes ``(A'y)_i = c_i`` and the orthant's facets ``y_j = 0``; bounded below, it
+    attains its minimum at a vertex (every cell in the orthant is pointed). ``None`` if no vertex."""
+    k, d = A.shape
+    H = np.vstack([A.T, np.eye(k)])  # hyperplanes H y = h
+    h = np.concatenate([c, np.zeros(k)])
+    idx = np.array(list(combinations(range(d + k), k)))
+    M = H[idx]  # (n, k, k)
+    ok = np.abs(np.linalg.det(M)) > 1e-12
+    if not ok.any():
+        return None
+    Y = np.linalg.solve(M[ok], h[idx[ok]][..., None])[..., 0]
+    Y = Y[np.all(Y >= -1e-12, axis=1)]
+    if Y.size == 0:
+        return None
+    Y = np.maximum(Y, 0.0)
+    vals = Y @ b + np.abs(c[None, :] - Y @ A) @ r
+    return Y[int(np.argmin(vals))]
 
 
 class TaylorLeaves:
@@ -179,7 +210,9 @@ class TaylorLeaves:
             leaf = {"taylor": [{"y+": [], "y-": []}]}
             for i in s:
                 nodes[i] = leaf
-        for i in np.flatnonzero(~stable & ok):
+        first = self.W[0].shape[0] if len(self.W) > 1 else 0
+        open0 = (pats[:, :first] == 2).sum(axis=1)
+        for i in np.flatnonzero(~stable & ok & (open0 <= np.log2(self.max_pieces))):
             bnd, node = self.propose(mid[i], rad[i], float(t0[i]), g0[i], float(rho[i]))
             out[i], nodes[i] = bnd, node
         return out, nodes
@@ -250,13 +283,21 @@ class TaylorLeaves:
         the kernel's rule does not apply (phi_u may be undefined, a sign not proven)."""
         lo_q = [Fraction(int(x.p), int(x.q)) for x in lo]
         hi_q = [Fraction(int(x.p), int(x.q)) for x in hi]
-        node = load_exact(json.dumps(leaf), "leaf")
+        node = exact_leaf(leaf)
         try:
             return self.rules.taylor_bound(lo_q, hi_q, node)
         except CheckFailure as exc:
             raise EnclosureUndefined(str(exc)) from None
 
 
-def leaf_text(leaf: dict[str, Any]) -> str:
-    """A leaf as compact JSON (for logs and tests)."""
-    return json.dumps(leaf, separators=(",", ":"), default=exact_str)
+def exact_leaf(leaf: Any) -> Any:
+    """The leaf with every number as the exact value its JSON text states (``Fraction(repr(x))``
+    for a float, as the kernel's reader parses the decimal ``json`` writes): what the kernel reads
+    back from the certificate, without the round trip through text."""
+    if isinstance(leaf, dict):
+        return {k: exact_leaf(v) for k, v in leaf.items()}
+    if isinstance(leaf, list):
+        return [exact_leaf(v) for v in leaf]
+    if isinstance(leaf, bool) or not isinstance(leaf, (int, float)):
+        return leaf
+    return Fraction(repr(leaf)) if isinstance(leaf, float) else Fraction(leaf)
