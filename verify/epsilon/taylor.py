@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from functools import lru_cache
 from itertools import combinations
 from math import comb
 from fractions import Fraction
@@ -131,6 +132,12 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
     return dual(np.array(y)), y
 
 
+@lru_cache(maxsize=None)
+def _subsets(n: int, k: int) -> np.ndarray:
+    """The k-subsets of range(n) as rows of an index array."""
+    return np.array(list(combinations(range(n), k)))
+
+
 def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray | None:
     """The minimiser of the dual ``phi(y) = y b + sum_i r_i |c_i - (A'y)_i|`` over ``y >= 0`` among
     the vertices of its arrangement: ``phi`` is convex and piecewise linear, its pieces separated
@@ -139,7 +146,7 @@ def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray) -
     k, d = A.shape
     H = np.vstack([A.T, np.eye(k)])  # hyperplanes H y = h
     h = np.concatenate([c, np.zeros(k)])
-    idx = np.array(list(combinations(range(d + k), k)))
+    idx = _subsets(d + k, k)
     M = H[idx]  # (n, k, k)
     ok = np.abs(np.linalg.det(M)) > 1e-12
     if not ok.any():
@@ -300,4 +307,9 @@ def exact_leaf(leaf: Any) -> Any:
         return [exact_leaf(v) for v in leaf]
     if isinstance(leaf, bool) or not isinstance(leaf, (int, float)):
         return leaf
+    if leaf == 0:
+        return _ZERO
     return Fraction(repr(leaf)) if isinstance(leaf, float) else Fraction(leaf)
+
+
+_ZERO = Fraction(0)
