@@ -89,7 +89,10 @@ def test_paper_report_page_and_figures(paper_report) -> None:  # type: ignore[no
 
 
 def test_decode_box_tree_matches_the_kernel_count() -> None:
-    for path, leaves in ((PAPER_CERT, 56), (ROOT / "proofs" / "quad1d.json", 30581)):
+    from verify.check import check_file
+
+    for path in (PAPER_CERT, ROOT / "proofs" / "quad1d.json", ROOT / "proofs" / "format1" / "quad1d_paper.json"):
+        leaves = check_file(str(path))["epsilon_leaves"]
         cert = load(path)
         s = subject_from_certificate(cert)
         assert s.tree is not None and s.tree.leaves == leaves

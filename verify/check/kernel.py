@@ -86,7 +86,9 @@ Deliberate copies: the kernel keeps its own expression parser and ``arb`` evalua
 JSON reader and limits (:mod:`.numbers`, beside :mod:`verify.files.jsonio` and
 :mod:`verify.numeric.limits`, whose values a test keeps equal), its own exact linear algebra and
 network forward pass. Sharing them with the producing code would make the checker trust the code
-it checks.
+it checks. The sharing goes one way only: the box search (:mod:`verify.epsilon.taylor`) has the
+kernel's own rule evaluate the second-order leaves it proposes (:class:`LeafRules`), so that the
+bound it publishes is the one checked; the finished certificate is checked in full all the same.
 """
 
 from __future__ import annotations
@@ -128,6 +130,16 @@ def _int(x: Any, where: str) -> int:
     if not (isinstance(x, Q) and x.denominator == 1):
         raise CheckFailure("structure", f"{where}: expected an integer")
     return int(x)
+
+
+def _split_node(node: dict[str, Any], where: str) -> tuple[int, int]:
+    """(layer, neuron) of a phase-tree node ``{"split": [layer, neuron]}`` (inclusion and
+    second-order epsilon leaves); ranges are the caller's to check."""
+    keys(node, where, required={"split"})
+    sp = node["split"]
+    if not isinstance(sp, list) or len(sp) != 2:
+        raise CheckFailure("structure", f"{where}.split: expected [layer, neuron]")
+    return _int(sp[0], f"{where}.split[0]"), _int(sp[1], f"{where}.split[1]")
 
 
 def _flat_index(name: str, n: int) -> int | None:
@@ -357,11 +369,7 @@ class ErrorBound:
             pw = f"{where}.taylor[{pos}]"
             pos += 1
             if "split" in pn:
-                keys(pn, pw, required={"split"})
-                sp = pn["split"]
-                if not isinstance(sp, list) or len(sp) != 2:
-                    raise CheckFailure("structure", f"{pw}.split: expected [layer, neuron]")
-                kk, j = _int(sp[0], f"{pw}.split[0]"), _int(sp[1], f"{pw}.split[1]")
+                kk, j = _split_node(pn, pw)
                 if not (state[1] <= kk < last and 0 <= j < widths[kk]):
                     raise CheckFailure("epsilon", f"{pw}: bad split neuron {(kk, j)} (layers below {state[1]} are closed)")
                 rows, k, split, F = complete(state, kk, pw)
@@ -614,11 +622,7 @@ class Certificate(ErrorBound):
             pos += 1
             where = f"proof.inclusion_tree[{pos - 1}]"
             if "split" in node:
-                keys(node, where, required={"split"})
-                sp = node["split"]
-                if not isinstance(sp, list) or len(sp) != 2:
-                    raise CheckFailure("structure", f"{where}.split: expected [layer, neuron]")
-                k, j = _int(sp[0], f"{where}.split[0]"), _int(sp[1], f"{where}.split[1]")
+                k, j = _split_node(node, where)
                 if not (0 <= k < len(widths) and 0 <= j < widths[k]) or (k, j) in fixed:
                     raise CheckFailure("inclusion", f"{where}: bad split neuron {(k, j)}")
                 if any((kk, jj) not in fixed for kk in range(k) for jj in range(widths[kk])):

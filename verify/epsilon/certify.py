@@ -257,8 +257,8 @@ def certify_epsilon(
         if tl is not None:
             o = np.flatnonzero(bnd * (1.0 + steer_margin) > T)
             if o.size:
-                b2, leaves2 = tl.estimate(flo[o], fhi[o], grad_rad[o])
-                better = np.flatnonzero(b2 < bnd[o])
+                b2, leaves2 = tl.estimate(flo[o], fhi[o], grad_rad[o], limit=T / (1.0 + steer_margin))
+                better = np.flatnonzero((b2 < bnd[o]) & np.array([lf is not None for lf in leaves2], dtype=bool))
                 for k in better:
                     tree.taylor[int(node_[o[k]])] = leaves2[k]  # type: ignore[assignment]
                 ob = o[better]

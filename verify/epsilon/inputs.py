@@ -109,6 +109,11 @@ def check_defined(model: FlatModel, lo: Sequence[Fraction], hi: Sequence[Fractio
         raise DomainError(f"{model.source}: phi_u must be defined on the whole box where the error is bounded: {exc}") from None
 
 
+def _is_finite_real(v: object) -> bool:
+    """True when ``v`` is a finite ``int`` or ``float`` (a bool is not a number here)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def check_positive(name: str, v: _N, *, integer: bool = False) -> _N:
     """Check that an option is a finite positive number (an int when ``integer``).
 
@@ -131,7 +136,7 @@ def check_positive(name: str, v: _N, *, integer: bool = False) -> _N:
     InputError
         When ``v`` is not such a number.
     """
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+    ok = _is_finite_real(v) and v > 0
     if integer:
         ok = ok and isinstance(v, int)
     if not ok:
@@ -159,6 +164,6 @@ def check_margin(name: str, v: float) -> float:
     InputError
         When ``v`` is not such a number.
     """
-    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
+    if not (_is_finite_real(v) and v >= 0):
         raise InputError(f"{name}: expected a finite number >= 0, found {v!r}")
     return v

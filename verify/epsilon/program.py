@@ -176,31 +176,27 @@ class Program:
                 elif tag == "neg":
                     am, ar, gm, gr = vals[op[1]]
                     v = (-am, ar, -gm, gr)
-                elif tag in ("add", "sub"):
+                elif tag in ("add", "sub", "mul", "div"):
                     am, ar, agm, agr = vals[op[1]]
                     bm, br, bgm, bgr = vals[op[2]]
-                    s = 1.0 if tag == "add" else -1.0
-                    v = (am + s * bm, ar + br, agm + s * bgm, agr + bgr)
-                elif tag == "mul":
-                    am, ar, agm, agr = vals[op[1]]
-                    bm, br, bgm, bgr = vals[op[2]]
-                    m_, r_ = mul(am, ar, bm, br)
-                    if grad:
-                        x1m, x1r = mul(am[:, None], ar[:, None], bgm, bgr)
-                        x2m, x2r = mul(bm[:, None], br[:, None], agm, agr)
-                        v = (m_, r_, x1m + x2m, x1r + x2r)
+                    if tag in ("add", "sub"):
+                        s = 1.0 if tag == "add" else -1.0
+                        v = (am + s * bm, ar + br, agm + s * bgm, agr + bgr)
+                    elif tag == "mul":
+                        m_, r_ = mul(am, ar, bm, br)
+                        gm, gr = ZG, ZG
+                        if grad:  # (ab)' = a b' + b a'
+                            x1m, x1r = mul(am[:, None], ar[:, None], bgm, bgr)
+                            x2m, x2r = mul(bm[:, None], br[:, None], agm, agr)
+                            gm, gr = x1m + x2m, x1r + x2r
+                        v = (m_, r_, gm, gr)
                     else:
-                        v = (m_, r_, ZG, ZG)
-                elif tag == "div":
-                    am, ar, agm, agr = vals[op[1]]
-                    bm, br, bgm, bgr = vals[op[2]]
-                    qm, qr = div(am, ar, bm, br)
-                    if grad:
-                        ym, yr = mul(qm[:, None], qr[:, None], bgm, bgr)
-                        gm, gr = div(agm - ym, agr + yr, bm[:, None], br[:, None])
-                        v = (qm, qr, gm, gr)
-                    else:
-                        v = (qm, qr, ZG, ZG)
+                        m_, r_ = div(am, ar, bm, br)
+                        gm, gr = ZG, ZG
+                        if grad:  # (a/b)' = (a' - (a/b) b') / b
+                            ym, yr = mul(m_[:, None], r_[:, None], bgm, bgr)
+                            gm, gr = div(agm - ym, agr + yr, bm[:, None], br[:, None])
+                        v = (m_, r_, gm, gr)
                 elif tag == "pow":
                     am, ar, agm, agr = vals[op[1]]
                     k = op[2]

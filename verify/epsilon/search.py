@@ -354,29 +354,28 @@ def search_error_counterexample(
                 box_ub = max(box_ub, est_lb)
                 continue
             tnet = tilted_network(net, a, sign, blo_, bhi_)
-            ib = interval_bounds(tnet, blo_, bhi_)
-            ub = ib.output_upper + shift + rho + margin(ib.output_upper, am, c0)
-            if ub <= c_f:
-                box_ub = max(box_ub, ub)
-                continue
-            rem = time_limit - elapsed()
-            if rem <= 0:
-                return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached")
+            bnds = interval_bounds(tnet, blo_, bhi_)
             try:
-                bnds = lp_tightened_bounds(tnet, blo_, bhi_, initial=ib)
-                counts["lps"] += 1
-                ub = bnds.output_upper + shift + rho + margin(bnds.output_upper, am, c0)
-                if ub <= c_f:
-                    box_ub = max(box_ub, ub)
-                    continue
-                rem = time_limit - elapsed()
-                if rem <= 0:
-                    return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached")
-                ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3))
+                # the interval bound, then the LP-tightened one; the MILP only if neither closes the side
+                for tighten in (False, True):
+                    if tighten:
+                        bnds = lp_tightened_bounds(tnet, blo_, bhi_, initial=bnds)
+                        counts["lps"] += 1
+                    ub = bnds.output_upper + shift + rho + margin(bnds.output_upper, am, c0)
+                    if ub <= c_f:
+                        break
+                    rem = time_limit - elapsed()
+                    if rem <= 0:
+                        return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached")
+                else:
+                    ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3))
             except SolverError as exc:  # a solver failure is not a verdict
                 logger.warning("MILP failed on a box: %s", exc)
                 closed = False
                 unresolved += 1
+                continue
+            if ub <= c_f:  # closed by a relaxation bound
+                box_ub = max(box_ub, ub)
                 continue
             counts["milps"] += 1
             if ext.point is not None:

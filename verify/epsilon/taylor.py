@@ -188,9 +188,11 @@ class TaylorLeaves:
         self.b = ev.b
 
     # -- floats ----------------------------------------------------------------------------------
-    def estimate(self, lo: np.ndarray, hi: np.ndarray, grad_rad: np.ndarray) -> tuple[np.ndarray, list[dict[str, Any] | None]]:
+    def estimate(self, lo: np.ndarray, hi: np.ndarray, grad_rad: np.ndarray,
+                 limit: float = float("inf")) -> tuple[np.ndarray, list[dict[str, Any] | None]]:
         """Float estimates of the second-order bound for boxes (rows of ``lo``, ``hi``) and the
-        proposed leaves (``None`` where none is proposed: too many pieces, phi_u undefined).
+        proposed leaves (``None`` where none is proposed: too many pieces, phi_u undefined, or a
+        piece above ``limit``: see :meth:`propose`).
 
         ``grad_rad`` is the radius of the target's gradient ball over each box (from
         :meth:`~verify.epsilon.program.Program.eval_np`, divided by ``u_scale``); the Taylor
@@ -220,26 +222,31 @@ class TaylorLeaves:
         first = self.W[0].shape[0] if len(self.W) > 1 else 0
         open0 = (pats[:, :first] == 2).sum(axis=1)
         for i in np.flatnonzero(~stable & ok & (open0 <= np.log2(self.max_pieces))):
-            bnd, node = self.propose(mid[i], rad[i], float(t0[i]), g0[i], float(rho[i]))
+            bnd, node = self.propose(mid[i], rad[i], float(t0[i]), g0[i], float(rho[i]), limit)
             out[i], nodes[i] = bnd, node
         return out, nodes
 
-    def propose(self, m: np.ndarray, r: np.ndarray, t0: float, g0: np.ndarray, rho: float) -> tuple[float, dict[str, Any] | None]:
+    def propose(self, m: np.ndarray, r: np.ndarray, t0: float, g0: np.ndarray, rho: float,
+                limit: float = float("inf")) -> tuple[float, dict[str, Any] | None]:
         """The phase tree and multipliers for one box (midpoint ``m``, half-widths ``r``), given
         the target's value ``t0`` and gradient ``g0`` at ``m`` and the remainder ``rho``.
+
+        The phase tree is built first (no LP); beyond :attr:`max_pieces` pieces nothing is
+        proposed. Then each piece's multipliers; once a piece's bound exceeds ``limit`` the rest
+        is not computed.
 
         Returns
         -------
         tuple
-            ``(bound, leaf)``: the float bound and the ``{"taylor": [...]}`` leaf, or
-            ``(inf, None)`` beyond :attr:`max_pieces` pieces.
+            ``(bound, leaf)``: the float bound and the ``{"taylor": [...]}`` leaf; ``(inf, None)``
+            beyond :attr:`max_pieces` pieces; ``(b, None)`` with ``b > limit`` the first piece
+            bound found above ``limit``.
         """
         W, b = self.W, self.b
         last = len(W) - 1
         d = m.size
         nodes: list[dict[str, Any]] = []
-        worst = -np.inf
-        pieces = 0
+        pieces: list[tuple[int, list[tuple[np.ndarray, float]], np.ndarray]] = []  # (node, rows, output form)
         tol = self.stable_tol
 
         def pre(k: int, post: np.ndarray) -> np.ndarray:
@@ -248,39 +255,43 @@ class TaylorLeaves:
             return F
 
         def walk(k: int, F: np.ndarray, rows: list[tuple[np.ndarray, float]], split: dict[int, bool]) -> bool:
-            nonlocal worst, pieces
             while k < last:
                 spread = np.abs(F[:, 1:]) @ r
                 size = np.abs(F[:, 0]) + spread
-                lo_, hi_ = F[:, 0] - spread, F[:, 0] + spread
-                act = lo_ > tol * size
-                dead = hi_ < -tol * size
-                open_ = [j for j in range(F.shape[0]) if j not in split and not act[j] and not dead[j]]
+                act = F[:, 0] - spread > tol * size
+                dead = F[:, 0] + spread < -tol * size
+                open_ = [j for j in np.flatnonzero(~(act | dead)) if j not in split]
                 if open_:
-                    j = open_[0]
+                    j = int(open_[0])
                     nodes.append({"split": [k, j]})
                     a = F[j, 1:].copy()
                     if not walk(k, F, rows + [(a, -float(F[j, 0]))], {**split, j: False}):
                         return False
                     return walk(k, F, rows + [(-a, float(F[j, 0]))], {**split, j: True})
-                on = np.array([split.get(j, bool(act[j])) for j in range(F.shape[0])], dtype=float)
+                on = act.astype(float)
+                for j, v in split.items():
+                    on[j] = float(v)
                 k += 1
                 F = pre(k, F * on[:, None])
                 split = {}
-            pieces += 1
-            if pieces > self.max_pieces:
+            if len(pieces) >= self.max_pieces:
                 return False
-            leaf: dict[str, Any] = {}
-            for s, key in ((1.0, "y+"), (-1.0, "y-")):
-                val, y = piece_bound(s * (t0 - float(F[0, 0])), s * (g0 - F[0, 1:]), rows, r)
-                worst = max(worst, val + rho)
-                leaf[key] = y
-            nodes.append(leaf)
+            nodes.append({})
+            pieces.append((len(nodes) - 1, rows, F[0]))
             return True
 
         F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
         if not walk(0, F0, [], {}):
             return float("inf"), None
+        worst = -np.inf
+        for pos, rows, nf in pieces:
+            leaf = nodes[pos]
+            for s, key in ((1.0, "y+"), (-1.0, "y-")):
+                val, y = piece_bound(s * (t0 - float(nf[0])), s * (g0 - nf[1:]), rows, r)
+                worst = max(worst, val + rho)
+                leaf[key] = y
+            if worst > limit:
+                return float(worst), None
         return float(worst), {"taylor": nodes}
 
     # -- rigorous --------------------------------------------------------------------------------
