@@ -2,10 +2,11 @@ r"""The certified epsilon: branch and bound over boxes, published as the kernel'
 
 Boxes are bisected at their midpoints along one input per split, so that the tree is exactly the
 pre-order format of the trusted kernel (:meth:`verify.check.kernel.Certificate.check_epsilon`). On
-each leaf the kernel recomputes the mean-value enclosure of :mod:`verify.epsilon.enclosure`; the
-search here steers with its vectorised floating-point imitation and then re-evaluates every leaf
-rigorously with ``arb`` (outward rounding, the kernel's operations at the kernel's precision, a
-Clarke enclosure never tighter than the kernel's), splitting again where the float steering was
+each leaf the kernel recomputes the leaf's enclosure (first or second order, below); the search
+here steers with floating-point imitations and then re-evaluates every leaf rigorously: a
+first-order leaf with ``arb`` (outward rounding, the kernel's operations at the kernel's
+precision, a Clarke enclosure never tighter than the kernel's), a second-order leaf by the
+kernel's own rule (:class:`verify.check.LeafRules`), splitting again where the float steering was
 short. The published epsilon is the largest rigorous leaf bound times :math:`1 + \text{margin}`
 (:data:`~verify.numeric.tolerances.EPSILON_MARGIN`), rounded up to ``digits`` significant
 decimals (:data:`~verify.numeric.tolerances.EPSILON_DIGITS`).
@@ -15,15 +16,19 @@ The lower bound is a witness :math:`\hat x` with :math:`|g(\hat x)| \ge L`, eval
 with the largest bounds are refined (in batches) until :math:`\varepsilon / L \le`
 ``target_ratio`` or the budget ends.
 
-Cost
-----
-The enclosure is first order wherever a box straddles a ReLU kink: the Clarke enclosure then
-contains the gradients of both pieces, so such boxes must be thin across the kink (about
-``(epsilon - |g(m)|) / |w_out w_in|``). Leaves concentrate along kinks where the error is large;
-for the shipped Quad1D network about 70 % of the leaves at ratio 1.01 straddle one kink. The
-greedy choice of the split dimension (the largest term :math:`|dg_i| r_i`) matched the optimal
-dyadic tree on the sub-boxes where that was checked exhaustively. A maximum of the error lying
-*on* a kink (a ridge) makes a ratio close to 1 expensive.
+Leaf kinds and cost
+-------------------
+With ``rule="second"`` (the default) a box becomes a leaf of the cheapest kind that proves it: the
+first-order enclosure of :mod:`verify.epsilon.enclosure` (one gradient enclosure, cheapest to
+check) where it is below the threshold, else the second-order leaf of :mod:`verify.epsilon.taylor`
+(a Taylor model of phi_u, the network exact on each activation piece of the box, checked at
+about 0.1 ms per piece), else the box is split; split dimensions follow the first-order terms
+:math:`|dg_i| r_i`, or the Taylor remainder's terms for a box whose second-order bound is lower.
+The first-order enclosure alone is first order wherever a box straddles a ReLU kink (the Clarke
+enclosure contains the gradients of both pieces), so such boxes had to be thin across the kink:
+30,581 leaves for the shipped Quad1D network at ratio 1.01, against 84 with second-order leaves.
+A proposal is abandoned beyond :data:`~verify.epsilon.taylor.MAX_PIECES` pieces (the box is then
+split): in deep networks the pieces of a box multiply across layers.
 """
 
 from __future__ import annotations
