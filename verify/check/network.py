@@ -60,46 +60,56 @@ class Net:
     def forward_arb(self, x: list[Q]) -> arb:
         """Enclosure of N(x) in ball arithmetic (a ReLU of a ball that may straddle 0 is
         enclosed by the union of the ball's non-negative part and 0)."""
-        h = [exact(v) for v in x]
-        last = len(self.Wa) - 1
-        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
-            h = [_dot(row, h, bj) for row, bj in zip(W, b)]
-            if k < last:
-                h = [_relu(v) for v in h]
-        return h[0]
+        h = arb_mat([[exact(v)] for v in x])
+        Wm = self._mats()
+        last = len(Wm) - 1
+        for k, W in enumerate(Wm):
+            pre = W * h
+            if k == last:
+                return pre[0, 0] + self.ba[k][0]
+            h = arb_mat([[_relu(pre[r, 0] + bj)] for r, bj in enumerate(self.ba[k])])
+        raise AssertionError("unreachable")
 
     def clarke(self, lo: list[Q], hi: list[Q]) -> list[arb]:
         """Enclosure of the Clarke generalized gradient of N over the box [lo, hi]: each neuron's
         derivative factor is 1 where its pre-activation ball is certainly positive, 0 where it is
-        certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure)."""
-        h = [ball(a, b) for a, b in zip(lo, hi)]
-        J: list[list[arb]] | None = None  # Jacobian of the current layer w.r.t. the inputs
-        for k, (W, b) in enumerate(zip(self.Wa, self.ba)):
-            pre = [_dot(row, h, bj) for row, bj in zip(W, b)]
-            Jk = [list(row) for row in W] if J is None else [
-                [sum((W[r][m] * J[m][c] for m in range(len(J))), arb(0)) for c in range(len(lo))] for r in range(len(W))
-            ]
-            if k == len(self.Wa) - 1:
-                return Jk[0]
-            for r, p in enumerate(pre):
-                s = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
-                Jk[r] = [s * v for v in Jk[r]]
-            J = Jk
-            h = [_relu(p) for p in pre]
+        certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure).
+        Matrix products in ``arb_mat`` (ball arithmetic, outward rounded)."""
+        Wm = self._mats()
+        h = arb_mat([[ball(a, b)] for a, b in zip(lo, hi)])
+        J: arb_mat | None = None  # Jacobian of the current layer w.r.t. the inputs
+        last = len(Wm) - 1
+        for k, W in enumerate(Wm):
+            pre = W * h
+            Jk = W if J is None else W * J
+            if k == last:
+                return [Jk[0, c] for c in range(len(lo))]
+            n = pre.nrows()
+            D = arb_mat(n, n)
+            post = arb_mat(n, 1)
+            for r in range(n):
+                p = pre[r, 0] + self.ba[k][r]
+                D[r, r] = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
+                post[r, 0] = _relu(p)
+            J = D * Jk
+            h = post
         raise AssertionError("unreachable")
 
+    def _mats(self) -> list[arb_mat]:
+        if self._Wm is None:
+            self._Wm = [arb_mat(W) for W in self.Wa]
+        return self._Wm
 
     def pre_forms(self, k: int, post: arb_mat | None, mid: list[arb]) -> arb_mat:
         """Affine forms of the pre-activations of layer ``k`` around the point ``mid``: row ``r``
         is ``(c, a_1, ..., a_d)`` with ``pre_r(x) = c + sum_i a_i (x_i - mid_i)``, valid where the
         post-activation forms of layer ``k - 1`` are ``post`` (rows of the same shape; ``None`` for
         ``k = 0``: the inputs themselves)."""
-        if self._Wm is None:
-            self._Wm = [arb_mat(W) for W in self.Wa]
+        Wm = self._mats()
         d = len(mid)
         if post is None:
             post = arb_mat([[mid[i]] + [_ONE if j == i else _ZERO for j in range(d)] for i in range(d)])
-        F = self._Wm[k] * post
+        F = Wm[k] * post
         for r, bj in enumerate(self.ba[k]):
             F[r, 0] = F[r, 0] + bj
         return F
@@ -116,13 +126,6 @@ def forms_range(F: arb_mat, r: int, rad: list[arb]) -> tuple[arb, arb]:
 
 _ONE, _ZERO = arb(1), arb(0)
 _UNIT = arb(fmpq(1, 2), fmpq(1, 2))  # a ball containing [0, 1]
-
-
-def _dot(row: list[arb], h: list[arb], b: arb) -> arb:
-    s = b
-    for w, v in zip(row, h):
-        s += w * v
-    return s
 
 
 def _relu(v: arb) -> arb:

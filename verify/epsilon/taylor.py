@@ -52,7 +52,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["MAX_PIECES", "TaylorLeaves", "exact_leaf", "piece_bound"]
 
 #: Largest number of phase pieces a proposed leaf may have (beyond it the box is split instead).
-MAX_PIECES = 128
+MAX_PIECES = 64
 #: Largest number of candidate vertices of the dual (``C(d + k, k)`` for ``k`` split rows in ``d``
 #: inputs) enumerated; beyond it the dual is an LP.
 MAX_VERTICES = 2000
@@ -231,9 +231,9 @@ class TaylorLeaves:
         """The phase tree and multipliers for one box (midpoint ``m``, half-widths ``r``), given
         the target's value ``t0`` and gradient ``g0`` at ``m`` and the remainder ``rho``.
 
-        The phase tree is walked in pre-order, each piece's multipliers computed as it is reached;
-        the walk stops beyond :attr:`max_pieces` pieces or at the first piece whose bound exceeds
-        ``limit`` (the box is then split rather than proven).
+        The phase tree is built first (no LP); beyond :attr:`max_pieces` pieces nothing is
+        proposed. Then each piece's multipliers; once a piece's bound exceeds ``limit`` the rest
+        is not computed.
 
         Returns
         -------
@@ -246,6 +246,7 @@ class TaylorLeaves:
         last = len(W) - 1
         d = m.size
         nodes: list[dict[str, Any]] = []
+        pieces: list[tuple[int, list[tuple[np.ndarray, float]], np.ndarray]] = []  # (node, rows, output form)
         tol = self.stable_tol
 
         def pre(k: int, post: np.ndarray) -> np.ndarray:
@@ -254,7 +255,6 @@ class TaylorLeaves:
             return F
 
         def walk(k: int, F: np.ndarray, rows: list[tuple[np.ndarray, float]], split: dict[int, bool]) -> bool:
-            nonlocal worst, pieces
             while k < last:
                 spread = np.abs(F[:, 1:]) @ r
                 size = np.abs(F[:, 0]) + spread
@@ -274,23 +274,24 @@ class TaylorLeaves:
                 k += 1
                 F = pre(k, F * on[:, None])
                 split = {}
-            pieces += 1
-            if pieces > self.max_pieces:
+            if len(pieces) >= self.max_pieces:
                 return False
-            leaf: dict[str, Any] = {}
-            nf = F[0]
+            nodes.append({})
+            pieces.append((len(nodes) - 1, rows, F[0]))
+            return True
+
+        F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
+        if not walk(0, F0, [], {}):
+            return float("inf"), None
+        worst = -np.inf
+        for pos, rows, nf in pieces:
+            leaf = nodes[pos]
             for s, key in ((1.0, "y+"), (-1.0, "y-")):
                 val, y = piece_bound(s * (t0 - float(nf[0])), s * (g0 - nf[1:]), rows, r)
                 worst = max(worst, val + rho)
                 leaf[key] = y
-            nodes.append(leaf)
-            return worst <= limit
-
-        worst = -np.inf
-        pieces = 0
-        F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
-        if not walk(0, F0, [], {}):
-            return (float(worst) if worst > limit else float("inf")), None
+            if worst > limit:
+                return float(worst), None
         return float(worst), {"taylor": nodes}
 
     # -- rigorous --------------------------------------------------------------------------------
