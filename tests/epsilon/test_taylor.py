@@ -176,6 +176,22 @@ def test_exact_leaf_is_what_the_kernel_reads(leaves: TaylorLeaves, quad: tuple[A
     assert exact_leaf(leaf) == load_exact(json.dumps(leaf))
 
 
+def test_piece_bound_lp_path_matches_vertices(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The LP route (used beyond MAX_VERTICES candidate vertices) and vertex enumeration give
+    the same dual value."""
+    import verify.epsilon.taylor as taylor
+
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        c, r = rng.normal(size=3), rng.uniform(0.1, 1.0, size=3)
+        rows = [(rng.normal(size=3), float(rng.uniform(0.0, 0.5))) for _ in range(3)]
+        by_vertices = piece_bound(0.1, c, rows, r)[0]
+        monkeypatch.setattr(taylor, "MAX_VERTICES", 0)
+        by_lp = piece_bound(0.1, c, rows, r)[0]
+        monkeypatch.undo()
+        assert by_lp == pytest.approx(by_vertices, rel=1e-6, abs=1e-9)
+
+
 def test_piece_bound_is_the_lp_optimum() -> None:
     """The multipliers of one, two and three split rows give the LP optimum (against the best of
     dense samples of the box cut by the rows)."""
@@ -357,3 +373,38 @@ def test_shrunk_hessian_would_be_detected(quad: tuple[Any, ReluNetwork], leaves:
 
     monkeypatch.setattr(kernel, "evaluate2", shrunk)
     assert float(kernel_bound(leaves, lo, hi, leaf)) < s
+
+
+# ------------------------------------------------------------------------------------------------
+# two hidden layers
+# ------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def deep(quad: tuple[Any, ReluNetwork]) -> ReluNetwork:
+    """The shipped network with a second hidden layer of 6 neurons (seeded), close to phi_u: layer
+    2 passes layer 1 through (plus small perturbations), so both layers have kinks in the box."""
+    _, net = quad
+    rng = np.random.default_rng(12)
+    W1, b1 = np.asarray(net.weights[0]), np.asarray(net.biases[0])
+    Wo, bo = np.asarray(net.weights[1]), np.asarray(net.biases[1])
+    n = W1.shape[0]
+    W2 = np.vstack([np.eye(n), rng.normal(scale=0.3, size=(1, n))]) + rng.normal(scale=0.02, size=(n + 1, n))
+    b2 = np.concatenate([np.zeros(n), [0.05]])
+    Wo2 = np.hstack([Wo, [[0.02]]])
+    return net.with_layers([W1, W2, Wo2], [b1, b2, bo])
+
+
+def test_two_layer_tree_checks_and_bounds_samples(quad: tuple[Any, ReluNetwork], deep: ReluNetwork) -> None:
+    """Second-order leaves with splits in the second layer: the kernel accepts the tree and the
+    certified epsilon is >= the sampled sup; a leaf box's bound covers its samples."""
+    model, _ = quad
+    lo, hi = ["-1", "-0.5", "-0.4"], ["1", "0.5", "0.4"]
+    r = certify_epsilon(model, deep, lower=lo, upper=hi, target_ratio=1.05)
+    assert r.target_met
+    leaves = [t for t in r.tree if isinstance(t, dict)]
+    assert any(n.get("split", [0])[0] == 1 for t in leaves for n in t["taylor"]), "no second-layer split"
+    doc = error_bound_claim(model, deep, r.epsilon, r.tree)
+    doc["workspace"] = {"lower": lo, "upper": hi}
+    doc["system"] = dict(doc["system"], workspace={n: [a, b] for n, a, b in zip(deep.inputs, lo, hi)})
+    assert check_claim(doc) == r.leaves
+    box_lo, box_hi = np.array([-1, -0.5, -0.4]), np.array([1, 0.5, 0.4])
+    assert r.epsilon_float >= sampled_max(model, deep, box_lo, box_hi, n=40000)

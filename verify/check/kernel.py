@@ -49,12 +49,15 @@ Links, in the order they are checked (the first that fails is reported):
                    ``m`` the box's midpoint, ``r`` its half-widths and ``t = phi_u/u_scale``:
                    ``t(x) = t(m) + grad t(m) (x - m) + R(x)``, ``|R| <= rho = 1/2 sum_ij
                    |H_ij(B)| r_i r_j`` (Taylor, ``H(B)`` the forward-mode ``arb`` Hessian over the
-                   box). The phase tree splits, layer by layer, the neurons whose sign over the box
-                   is not proven: a node ``{"split": [k, j]}`` (``k`` the first layer with an
-                   unproven neuron, ``j`` one of them; the kernel fixes every neuron whose affine
-                   form, valid on the piece, has a proven sign over the box) has the children
-                   ``pre <= 0`` (first in pre-order) and ``pre >= 0``; on a leaf every neuron is
-                   fixed, so ``N`` is affine on the piece, ``N(x) = n0 + n (x - m)``. A leaf
+                   box). The phase tree splits neurons, layer by layer, into activation pieces of
+                   the box: a node ``{"split": [k, j]}`` has the children ``pre <= 0`` (first in
+                   pre-order) and ``pre >= 0`` of neuron ``j`` of layer ``k``, whose affine form
+                   on the piece gives the split row. Before it the layers below ``k`` are closed
+                   (layers are split in order, a neuron at most once on a path): each of their
+                   neurons not split on the path must have a sign proven over the box, by interval
+                   propagation through the network or by the range over the box of its affine
+                   form on the piece (``arb``). A leaf closes every layer, so ``N`` is affine on
+                   its piece, ``N(x) = n0 + n (x - m)``. A leaf
                    ``{"y+": y, "y-": y'}`` carries one multiplier ``>= 0`` per split row
                    ``a_k (x - m) <= b_k`` on its path (in path order), and for each sign ``s``
                    (``y`` for +1, ``y'`` for -1) ``s (t(m) - n0) + sum_k y_k b_k + sum_i |s (grad
@@ -299,14 +302,21 @@ class ErrorBound:
         State = tuple[list[tuple[list[arb], arb]], int, dict[int, bool], Any]
 
         signs: dict[int, tuple[Any, list[bool | None]]] = {}  # id(F) -> (F, proven sign of each row)
+        # signs proven over the whole box by interval propagation hold on every piece
+        box_signs = [[True if p >= 0 else False if p <= 0 else None for p in layer] for layer in net.pre_intervals(lo, hi)]
 
-        def proven(F: Any) -> list[bool | None]:
+        def proven(F: Any, k: int) -> list[bool | None]:
+            """Sign of each neuron of layer k proven over the box: by interval propagation, else
+            by the range of its affine form F on the piece."""
             hit = signs.get(id(F))
             if hit is None:
                 out: list[bool | None] = []
                 for r in range(F.nrows()):
-                    low, high = forms_range(F, r, rad)
-                    out.append(True if low >= 0 else False if high <= 0 else None)
+                    sg = box_signs[k][r]
+                    if sg is None:
+                        low, high = forms_range(F, r, rad)
+                        sg = True if low >= 0 else False if high <= 0 else None
+                    out.append(sg)
                 hit = signs[id(F)] = (F, out)  # F kept alive: its id stays unique
             return hit[1]
 
@@ -316,7 +326,7 @@ class ErrorBound:
         def output_form(F: Any, split: dict[int, bool], pw: str) -> list[arb]:
             """The output's affine form on the piece when F holds the last hidden layer: the
             proven-active rows' part (once per F) plus the active split rows'."""
-            sg = proven(F)
+            sg = proven(F, last - 1)
             base = bases.get(id(F))
             if base is None:  # independent of the piece: F and its proven signs only
                 base = [net.ba[-1][0]] + [_ZERO] * d
@@ -343,7 +353,7 @@ class ErrorBound:
                 if k == last - 1 and upto == last:
                     return rows, last, {}, output_form(F, split, pw)
                 mask = F.__class__(F.nrows(), F.nrows())  # diagonal: 1 for an active neuron
-                sg = proven(F)
+                sg = proven(F, k)
                 for r in range(widths[k]):
                     on = split.get(r)
                     if on is None:

@@ -95,6 +95,19 @@ class Net:
             h = post
         raise AssertionError("unreachable")
 
+    def pre_intervals(self, lo: list[Q], hi: list[Q]) -> list[list[arb]]:
+        """Enclosures of every hidden neuron's pre-activation over the box [lo, hi] (interval
+        propagation, layer by layer; valid on every activation piece of the box)."""
+        Wm = self._mats()
+        h = arb_mat([[ball(a, b)] for a, b in zip(lo, hi)])
+        out: list[list[arb]] = []
+        for k, W in enumerate(Wm[:-1]):
+            pre = W * h
+            ps = [pre[r, 0] + bj for r, bj in enumerate(self.ba[k])]
+            out.append(ps)
+            h = arb_mat([[_relu(p)] for p in ps])
+        return out
+
     def _mats(self) -> list[arb_mat]:
         if self._Wm is None:
             self._Wm = [arb_mat(W) for W in self.Wa]

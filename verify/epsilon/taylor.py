@@ -83,8 +83,9 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
     -------
     tuple
         ``(bound, y)``: ``bound = c0 + sum y_k b_k + sum_i |c_i - sum_k y_k a_ki| r_i`` with the
-        (rounded) ``y``. Exact dual optimum for no row and one row (the dual is a convex
-        piecewise-linear function of one variable, minimal at 0 or a breakpoint); an LP for more.
+        (rounded) ``y``. The dual optimum: for one row the dual is a convex piecewise-linear
+        function of one variable, minimal at 0 or a breakpoint; for a few rows, the best vertex
+        of its arrangement (:func:`_dual_vertices`); beyond :data:`MAX_VERTICES` vertices, an LP.
     """
     k = len(rows)
     if k == 0:
