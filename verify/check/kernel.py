@@ -620,6 +620,7 @@ class Certificate(ErrorBound):
             box_rows.append((self.T[i], self.hi[i]))
             box_rows.append(([-v for v in self.T[i]], -self.lo[i]))
         widths = net.hidden
+        self._forms_cache: dict[tuple[Any, ...], list[tuple[list[Q], Q]]] = {}
         # layer-1 pre-activations are affine in z: pre_j(z) = (W1_j T) z + b1_j
         pre1 = [([sum((w * self.T[i][c] for i, w in enumerate(row)), Q(0)) for c in range(n)], bj) for row, bj in zip(net.W[0], net.b[0])]
         stack: list[tuple[list[tuple[list[Q], Q]], dict[tuple[int, int], bool]]] = [([], {})]
@@ -664,21 +665,32 @@ class Certificate(ErrorBound):
 
     def preact(self, pre1: list[tuple[list[Q], Q]], fixed: dict[tuple[int, int], bool], k: int, j: int) -> tuple[list[Q], Q]:
         """Affine form (in z) of the pre-activation of neuron j of layer k (k = number of hidden
-        layers: the output), valid where the neurons of layers < k have the signs in ``fixed``."""
-        cur = pre1
-        for layer in range(1, k + 1):
-            n = self.n
-            post = [(a, b) if fixed[(layer - 1, i)] else ([Q(0)] * n, Q(0)) for i, (a, b) in enumerate(cur)]
-            W, b = self.net.W[layer], self.net.b[layer]
-            rows_needed = range(len(W)) if layer < k else [j]
-            nxt = {}
-            for r in rows_needed:
-                coef = [sum((W[r][i] * post[i][0][c] for i in range(len(post))), Q(0)) for c in range(n)]
-                nxt[r] = (coef, b[r] + sum((W[r][i] * post[i][1] for i in range(len(post))), Q(0)))
-            if layer == k:
-                return nxt[j]
-            cur = [nxt[r] for r in range(len(W))]
-        return cur[j]
+        layers: the output), valid where the neurons of layers < k have the signs in ``fixed``.
+        The forms of a layer are computed once per sign pattern of the layers below it (the
+        leaves of an activation tree share their prefixes), exactly in rationals."""
+        return self._layer_forms(pre1, fixed, k)[j]
+
+    def _layer_forms(self, pre1: list[tuple[list[Q], Q]], fixed: dict[tuple[int, int], bool], k: int) -> list[tuple[list[Q], Q]]:
+        if k == 0:
+            return pre1
+        widths = self.net.hidden
+        key = (k, tuple(fixed[(layer, i)] for layer in range(k) for i in range(widths[layer])))
+        cache = self._forms_cache
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        cur = self._layer_forms(pre1, fixed, k - 1)
+        n = self.n
+        post = [(a, b) for i, (a, b) in enumerate(cur) if fixed[(k - 1, i)]]
+        active = [i for i in range(len(cur)) if fixed[(k - 1, i)]]
+        W, b = self.net.W[k], self.net.b[k]
+        out = []
+        for r in range(len(W)):
+            row = W[r]
+            coef = [sum((row[i] * pa[0][c] for i, pa in zip(active, post)), Q(0)) for c in range(n)]
+            out.append((coef, b[r] + sum((row[i] * pa[1] for i, pa in zip(active, post)), Q(0))))
+        cache[key] = out
+        return out
 
     def error_at(self, point: Any, link: str, where: str, outside: str) -> arb:
         """Enclosure of |phi_u/u_scale - N| at a rational point of the workspace (``outside`` is
