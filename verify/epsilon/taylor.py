@@ -56,14 +56,15 @@ MAX_PIECES = 64
 #: Largest number of candidate vertices of the dual (``C(d + k, k)`` for ``k`` split rows in ``d``
 #: inputs) enumerated; beyond it the dual is an LP.
 MAX_VERTICES = 2000
-#: Significant digits of a published multiplier (any ``y >= 0`` is valid: this costs tightness only).
-MULTIPLIER_DIGITS = 10
+#: Significant digits of a published multiplier (any ``y >= 0`` is valid: fewer digits cost
+#: tightness only, about 1e-6 of a piece's bound at 6, and keep certificates small).
+MULTIPLIER_DIGITS = 6
 
 
 def _short(y: float) -> float:
     """``y >= 0`` rounded to :data:`MULTIPLIER_DIGITS` significant digits (its ``repr`` is the
-    short decimal the certificate states)."""
-    return 0.0 if y <= 0 else float(f"{y:.{MULTIPLIER_DIGITS}g}")
+    short decimal the certificate states); 0 as the integer 0 (one character in the file)."""
+    return 0 if y <= 0 else float(f"{y:.{MULTIPLIER_DIGITS}g}")
 
 
 def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float]], r: np.ndarray) -> tuple[float, list[float]]:
@@ -128,7 +129,7 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
     res = solve_lp(cost, M, np.concatenate([c, -c]), np.full(2 * d, np.inf),
                    np.zeros(k + d), np.concatenate([cap, np.full(d, np.inf)]))
     if res.status != "optimal" or res.x is None:
-        return float("inf"), [0.0] * k
+        return float("inf"), [0] * k
     y = [_short(float(v)) for v in res.x[:k]]
     return dual(np.array(y)), y
 
