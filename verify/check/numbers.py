@@ -36,7 +36,7 @@ MAX_STATES = 24           #: flat coordinates n (exact elimination on n x n matr
 MAX_NEURONS = 4096        #: hidden neurons of the network, all layers together
 MAX_LAYERS = 32           #: layers of the network
 
-_NUMBER = re.compile(r"[+-]?(?:(\d*)\.?(\d*))(?:[eE]([+-]?\d+))?\Z")
+_NUMBER = re.compile(r"([+-]?)(\d*)\.?(\d*)(?:[eE]([+-]?\d+))?\Z")
 _RATIO = re.compile(r"[+-]?(\d+)/(\d+)\Z")
 
 
@@ -63,16 +63,20 @@ def _parse_decimal(text: str) -> Q | None:
             return None
         return Q(t)
     m = _NUMBER.match(t)
-    if not m or not (m.group(1) or m.group(2)):
+    if not m:
         return None
-    if len(m.group(1)) + len(m.group(2)) > MAX_DIGITS:
+    sign, ip, fp, ex = m.groups()
+    if not (ip or fp) or len(ip) + len(fp) > MAX_DIGITS:
         return None
-    if m.group(3) is not None and (len(m.group(3)) > 6 or abs(int(m.group(3))) > MAX_EXPONENT):
-        return None
-    try:
-        return Q(t)
-    except (ValueError, ZeroDivisionError):
-        return None
+    e = 0
+    if ex is not None:
+        if len(ex) > 6 or abs(int(ex)) > MAX_EXPONENT:
+            return None
+        e = int(ex)
+    k = e - len(fp)  # the value is int(ip fp) * 10^k, exactly
+    n = int(ip + fp)
+    q = Q(n * 10**k) if k >= 0 else Q(n, 10**-k)
+    return -q if sign == "-" else q
 
 
 def _json_number(text: str) -> Q | _BadNumber:
