@@ -136,29 +136,45 @@ def cmd_train(args: argparse.Namespace) -> int:
     bar = Progress(f"training {model.name}")
     res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
     bar.close()
-    meta = dict(res.network.metadata)
+    trained, max_err, rms = res.network, res.sampled_max_error, res.sampled_rms_error
+    meta = dict(trained.metadata)
+    refit = None
+    if args.refit:
+        from verify.network.train import sampled_error
+        from verify.training import chebyshev_refit
+
+        refit = chebyshev_refit(trained, model.target, lo, hi, seed=args.seed)
+        trained = refit.network
+        max_err, rms = sampled_error(trained, model.target, lo, hi, res.eval_grid)
+        meta["training"] = dict(meta.get("training", {}), sampled_max_error=max_err, sampled_rms_error=rms,
+                                minimax_refit={k: v for k, v in refit.to_dict().items() if k != "seconds"},
+                                sampled_max_error_before_refit=res.sampled_max_error)
     meta["model"] = model.name
     meta["config"] = model.config
     from verify.network import ReluNetwork
 
-    net = ReluNetwork(res.network.inputs, res.network.weights, res.network.biases, meta)
+    net = ReluNetwork(trained.inputs, trained.weights, trained.biases, meta)
     save_network(net, out)
     summary = {
         "network": str(out),
         "model": model.name,
         "config": model.config,
         "hidden": list(settings.hidden),
-        "sampled_max_error": res.sampled_max_error,
-        "sampled_rms_error": res.sampled_rms_error,
+        "sampled_max_error": max_err,
+        "sampled_rms_error": rms,
         "eval_grid_per_dim": res.eval_grid,
-        "seconds": res.seconds,
+        "seconds": res.seconds + (refit.seconds if refit else 0.0),
+        "minimax_refit": None if refit is None else dict(refit.to_dict(), sampled_max_error_before=res.sampled_max_error),
     }
     if args.json:
         _emit(summary)
     else:
+        if refit is not None:
+            print(f"minimax refit of the output layer: sampled max error {res.sampled_max_error:.3e} -> {max_err:.3e} "
+                  f"({refit.rounds} exchange rounds, {refit.points} points, {refit.seconds:.1f} s)")
         print(f"wrote {out}: {model.network_inputs} -> {settings.hidden} -> 1, sampled max error "
-              f"{res.sampled_max_error:.3e} on a {res.eval_grid}^{len(lo)} grid (a lower estimate of the "
-              f"sup, not a bound) in {res.seconds:.1f} s")
+              f"{max_err:.3e} on a {res.eval_grid}^{len(lo)} grid (a lower estimate of the "
+              f"sup, not a bound) in {summary['seconds']:.1f} s")
     return EXIT_OK
 
 
@@ -334,6 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--mse-steps", type=int_in(0, 10**7), default=3000)
     t.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
     t.add_argument("--restarts", type=int_in(1, 1000), default=3)
+    t.add_argument("--no-refit", dest="refit", action="store_false",
+                   help="skip the minimax refit of the output layer (Chebyshev LP with an exchange loop; on by default)")
     t.add_argument("--out", help="output file (default: the model's network file)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_train)

@@ -173,14 +173,14 @@ def train_network(
             if progress and step % 200 == 0:
                 progress(done / total)
         net = _fold(model, inputs, centre, half, y_mean, y_std)
-        err = _sampled_error(net, target, lower, upper, settings.eval_points)[0]
+        err = sampled_error(net, target, lower, upper, settings.eval_points)[0]
         history.append(err)
         log.info("restart %d: sampled max error %.6g", r, err)
         if best is None or err < best[0]:
             best = (err, net)
     assert best is not None
     net = best[1]
-    max_err, rms = _sampled_error(net, target, lower, upper, settings.eval_points)
+    max_err, rms = sampled_error(net, target, lower, upper, settings.eval_points)
     meta = {
         "input_lower": lower.tolist(),
         "input_upper": upper.tolist(),
@@ -210,7 +210,8 @@ def _fold(model: Any, inputs: Sequence[str], centre: np.ndarray, half: np.ndarra
     return ReluNetwork(tuple(inputs), tuple(Ws), tuple(bs))
 
 
-def _sampled_error(net: ReluNetwork, target: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray, n: int) -> tuple[float, float]:
+def sampled_error(net: ReluNetwork, target: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray, n: int) -> tuple[float, float]:
+    """Max and RMS of ``|N - target|`` on the ``n``-per-input grid of the box (corners included)."""
     X = grid(lower, upper, n)
     e = net.forward(X) - np.asarray(target(X), dtype=float)
     return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e**2)))

@@ -1,0 +1,108 @@
+"""The minimax refit of the output layer: its LP is the Chebyshev optimum (against scipy's linprog,
+an independent solve), it lowers the sampled sup and never raises it, keeps the hidden layers,
+is deterministic, and the refitted network certifies a smaller epsilon; ``verify train`` runs it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from verify.epsilon import certify_epsilon
+from verify.errors import InputError
+from verify.model import load_model
+from verify.network import ReluNetwork, load_network
+from verify.network.train import sampled_error
+from verify.training import chebyshev_refit
+from verify.training.minimax import _fit, _hidden
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def quad() -> tuple[Any, ReluNetwork]:
+    return load_model("quad1d"), load_network(ROOT / "models" / "quad1d" / "network.json")
+
+
+@pytest.fixture(scope="module")
+def refit(quad: tuple[Any, ReluNetwork]) -> Any:
+    model, net = quad
+    lo, hi = model.workspace
+    return chebyshev_refit(net, model.target, lo, hi)
+
+
+def test_lp_is_the_chebyshev_optimum(quad: tuple[Any, ReluNetwork]) -> None:
+    model, net = quad
+    lo, hi = model.workspace
+    X = np.random.default_rng(5).uniform(lo, hi, size=(400, 3))
+    H, y = _hidden(net, X), model.target(X)
+    sol = _fit(H, y)
+    assert sol is not None
+    v, t = sol
+    assert np.max(np.abs(H @ v[:-1] + v[-1] - y)) == pytest.approx(t, rel=1e-6)
+    n, h = H.shape
+    A1 = np.hstack([H, np.ones((n, 1))])
+    ref = linprog(np.r_[np.zeros(h + 1), 1.0], A_ub=np.vstack([np.c_[A1, -np.ones(n)], np.c_[-A1, -np.ones(n)]]),
+                  b_ub=np.r_[y, -y], bounds=[(None, None)] * (h + 1) + [(0, None)], method="highs")
+    assert ref.status == 0 and t == pytest.approx(ref.fun, rel=1e-6)
+
+
+def test_refit_lowers_the_sampled_sup(quad: tuple[Any, ReluNetwork], refit: Any) -> None:
+    model, net = quad
+    lo, hi = model.workspace
+    assert refit.sup_after <= refit.sup_before
+    before, after = sampled_error(net, model.target, lo, hi, 41)[0], sampled_error(refit.network, model.target, lo, hi, 41)[0]
+    assert after < 0.9 * before, (before, after)
+    assert 1 <= refit.rounds <= 8 and refit.points > 6000
+    for W0, W1 in zip(net.weights[:-1], refit.network.weights[:-1]):
+        assert np.array_equal(np.asarray(W0), np.asarray(W1))
+
+
+def test_refit_never_raises_the_validation_sup(quad: tuple[Any, ReluNetwork]) -> None:
+    """Refitting an already refitted network keeps it when no candidate is better."""
+    model, net = quad
+    lo, hi = model.workspace
+    V = np.random.default_rng(9).uniform(lo, hi, size=(5000, 3))
+    once = chebyshev_refit(net, model.target, lo, hi, validation=V)
+    twice = chebyshev_refit(once.network, model.target, lo, hi, validation=V)
+    assert twice.sup_after <= once.sup_after + 1e-15
+    assert twice.sup_after <= twice.sup_before
+
+
+def test_refit_is_deterministic(quad: tuple[Any, ReluNetwork], refit: Any) -> None:
+    model, net = quad
+    lo, hi = model.workspace
+    again = chebyshev_refit(net, model.target, lo, hi)
+    assert np.array_equal(np.asarray(again.network.weights[-1]), np.asarray(refit.network.weights[-1]))
+    assert again.history == refit.history
+
+
+def test_refit_certifies_a_smaller_epsilon(quad: tuple[Any, ReluNetwork], refit: Any) -> None:
+    model, net = quad
+    e0 = certify_epsilon(model, net)
+    e1 = certify_epsilon(model, refit.network)
+    assert e1.target_met and e1.epsilon_float < 0.9 * e0.epsilon_float
+
+
+def test_bad_box_is_refused(quad: tuple[Any, ReluNetwork]) -> None:
+    model, net = quad
+    with pytest.raises(InputError, match="refit"):
+        chebyshev_refit(net, model.target, np.zeros(2), np.ones(2))
+
+
+def test_verify_train_refits_by_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from verify.cli import main
+
+    base = ["train", "quad1d", "--mse-steps", "60", "--minimax-steps", "60", "--restarts", "1", "--seed", "3"]
+    assert main([*base, "--out", str(tmp_path / "a.json"), "--json"]) == 0
+    refit = json.loads(capsys.readouterr().out)
+    assert main([*base, "--no-refit", "--out", str(tmp_path / "b.json"), "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert plain["minimax_refit"] is None and refit["minimax_refit"]["rounds"] >= 1
+    assert refit["sampled_max_error"] <= plain["sampled_max_error"]
+    meta = load_network(tmp_path / "a.json").metadata["training"]
+    assert meta["sampled_max_error_before_refit"] == plain["sampled_max_error"]
