@@ -59,7 +59,7 @@ def test_train_is_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[st
     outs = []
     for k in range(2):
         out = tmp_path / f"net{k}.json"
-        rc, text, _ = run(capsys, "train", "quad1d", "--mse-steps", "60", "--minimax-steps", "60", "--restarts", "1",
+        rc, text, _ = run(capsys, "train", "quad1d", "--hidden", "5", "--mse-steps", "60", "--minimax-steps", "60", "--restarts", "1",
                           "--seed", "3", "--out", str(out), "--json")
         assert rc == 0
         summary = json.loads(text)
@@ -69,6 +69,24 @@ def test_train_is_deterministic(tmp_path: Path, capsys: pytest.CaptureFixture[st
     net = load_network(tmp_path / "net0.json")
     assert net.inputs == ("z2", "z3", "v") and net.hidden_sizes == (5,)
     assert net.metadata["training"]["settings"]["seed"] == 3
+
+
+def test_train_selects_the_width(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Without --hidden the width grows until the sampled max error meets the target; an
+    unreachable target keeps the best width tried and says so."""
+    base = ["train", "quad1d", "--mse-steps", "40", "--minimax-steps", "40", "--restarts", "1", "--max-width", "8"]
+    rc, text, _ = run(capsys, *base, "--target-epsilon", "1e-12", "--out", str(tmp_path / "a.json"), "--json")
+    s = json.loads(text)
+    assert rc == 0 and s["target_met"] is False and [t["hidden"] for t in s["widths_tried"]] == [[5], [8]]
+    assert s["sampled_max_error"] == min(t["sampled_max_error"] for t in s["widths_tried"])
+    rc, text, _ = run(capsys, *base, "--target-epsilon", "10", "--out", str(tmp_path / "b.json"), "--json")
+    s = json.loads(text)
+    assert rc == 0 and s["target_met"] is True and s["hidden"] == [5] and len(s["widths_tried"]) == 1
+    rc, _, err = run(capsys, *base, "--hidden", "5", "--target-epsilon", "1", "--out", str(tmp_path / "c.json"))
+    assert rc == 2 and "--target-epsilon" in err
+    with pytest.raises(SystemExit) as exc:  # a usage error from argparse
+        run(capsys, *base, "--target-epsilon", "-1", "--out", str(tmp_path / "c.json"))
+    assert exc.value.code == 2 and not (tmp_path / "c.json").exists()
 
 
 def test_certify_bad_input_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -97,7 +97,7 @@ def test_bad_box_is_refused(quad: tuple[Any, ReluNetwork]) -> None:
 def test_verify_train_refits_by_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from verify.cli import main
 
-    base = ["train", "quad1d", "--mse-steps", "60", "--minimax-steps", "60", "--restarts", "1", "--seed", "3"]
+    base = ["train", "quad1d", "--hidden", "5", "--mse-steps", "60", "--minimax-steps", "60", "--restarts", "1", "--seed", "3"]
     assert main([*base, "--out", str(tmp_path / "a.json"), "--json"]) == 0
     refit = json.loads(capsys.readouterr().out)
     assert main([*base, "--no-refit", "--out", str(tmp_path / "b.json"), "--json"]) == 0

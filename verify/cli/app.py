@@ -32,6 +32,7 @@ from verify.cli.common import (
     command,
     emit_json,
     int_in,
+    positive_float,
 )
 from verify.errors import CertificateRejected, SolverError, VerifyError
 from verify.files.outpaths import check_output_file
@@ -116,31 +117,27 @@ def cmd_regions(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-@command()
-def cmd_train(args: argparse.Namespace) -> int:
-    """Run ``verify train``: train the ReLU approximation of a model's phi_u and write the network file."""
-    from verify.model import load_model
-    from verify.network import save_network
-    from verify.network.train import TrainSettings, train_network
+#: Widths tried, in order, when ``verify train`` selects the width (``--hidden`` not given).
+TRAIN_WIDTHS = (5, 8, 16, 32, 64)
+#: Default target of the width selection: a sampled sup error of this fraction of u_bar/u_scale.
+TRAIN_TARGET_FRACTION = 0.015
 
-    model = load_model(args.model, config=args.config)
-    out = check_output_file(model.network_path if args.out is None else args.out, option="--out")
-    settings = TrainSettings(
-        hidden=tuple(args.hidden),
-        seed=args.seed,
-        mse_steps=args.mse_steps,
-        minimax_steps=args.minimax_steps,
-        restarts=args.restarts,
-    )
+
+def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) -> dict[str, Any]:
+    """Train one network (and refit it unless ``--no-refit``); its figures and the network."""
+    from verify.network import ReluNetwork
+    from verify.network.train import TrainSettings, sampled_error, train_network
+
+    settings = TrainSettings(hidden=hidden, seed=args.seed, mse_steps=args.mse_steps,
+                             minimax_steps=args.minimax_steps, restarts=args.restarts)
     lo, hi = model.workspace
-    bar = Progress(f"training {model.name}")
+    bar = Progress(f"training {model.name} ({'-'.join(map(str, hidden))})")
     res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
     bar.close()
     trained, max_err, rms = res.network, res.sampled_max_error, res.sampled_rms_error
     meta = dict(trained.metadata)
     refit = None
     if args.refit:
-        from verify.network.train import sampled_error
         from verify.training import chebyshev_refit
 
         refit = chebyshev_refit(trained, model.target, lo, hi, seed=args.seed)
@@ -151,30 +148,69 @@ def cmd_train(args: argparse.Namespace) -> int:
                                 sampled_max_error_before_refit=res.sampled_max_error)
     meta["model"] = model.name
     meta["config"] = model.config
-    from verify.network import ReluNetwork
-
-    net = ReluNetwork(trained.inputs, trained.weights, trained.biases, meta)
-    save_network(net, out)
-    summary = {
-        "network": str(out),
-        "model": model.name,
-        "config": model.config,
-        "hidden": list(settings.hidden),
+    return {
+        "network": ReluNetwork(trained.inputs, trained.weights, trained.biases, meta),
+        "hidden": list(hidden),
         "sampled_max_error": max_err,
         "sampled_rms_error": rms,
+        "sampled_max_error_before_refit": res.sampled_max_error,
         "eval_grid_per_dim": res.eval_grid,
         "seconds": res.seconds + (refit.seconds if refit else 0.0),
-        "minimax_refit": None if refit is None else dict(refit.to_dict(), sampled_max_error_before=res.sampled_max_error),
+        "minimax_refit": None if refit is None else refit.to_dict(),
+    }
+
+
+@command()
+def cmd_train(args: argparse.Namespace) -> int:
+    """Run ``verify train``: train the ReLU approximation of a model's phi_u and write the network
+    file; with no ``--hidden``, grow the width (:data:`TRAIN_WIDTHS`) until the sampled sup error
+    meets ``--target-epsilon`` (default :data:`TRAIN_TARGET_FRACTION` of u_bar/u_scale)."""
+    from verify.errors import InputError
+    from verify.model import load_model
+    from verify.network import save_network
+
+    model = load_model(args.model, config=args.config)
+    out = check_output_file(model.network_path if args.out is None else args.out, option="--out")
+    if args.hidden is not None and args.target_epsilon is not None:
+        raise InputError("--target-epsilon: selects the width; it cannot be combined with --hidden")
+    target = args.target_epsilon
+    if target is None and args.hidden is None:
+        target = TRAIN_TARGET_FRACTION * float(model.u_bar_exact / model.u_scale_exact)
+    candidates = [tuple(args.hidden)] if args.hidden is not None else [(w,) for w in TRAIN_WIDTHS if w <= args.max_width]
+    if not candidates:
+        raise InputError(f"--max-width: expected at least {TRAIN_WIDTHS[0]}, found {args.max_width}")
+    tried: list[dict[str, Any]] = []
+    for hidden in candidates:
+        tried.append(_train_one(model, args, hidden))
+        logger.info("width %s: sampled max error %.4g", hidden, tried[-1]["sampled_max_error"])
+        if target is not None and tried[-1]["sampled_max_error"] <= target:
+            break
+    chosen = tried[-1] if target is None or tried[-1]["sampled_max_error"] <= target else min(tried, key=lambda t: t["sampled_max_error"])
+    met = None if target is None else chosen["sampled_max_error"] <= target
+    save_network(chosen["network"], out)
+    lo, _ = model.workspace
+    summary = {
+        "network": str(out), "model": model.name, "config": model.config,
+        **{k: v for k, v in chosen.items() if k != "network"},
+        "target_epsilon": target, "target_met": met,
+        "widths_tried": [{"hidden": t["hidden"], "sampled_max_error": t["sampled_max_error"], "seconds": t["seconds"]} for t in tried],
     }
     if args.json:
         _emit(summary)
-    else:
-        if refit is not None:
-            print(f"minimax refit of the output layer: sampled max error {res.sampled_max_error:.3e} -> {max_err:.3e} "
-                  f"({refit.rounds} exchange rounds, {refit.points} points, {refit.seconds:.1f} s)")
-        print(f"wrote {out}: {model.network_inputs} -> {settings.hidden} -> 1, sampled max error "
-              f"{max_err:.3e} on a {res.eval_grid}^{len(lo)} grid (a lower estimate of the "
-              f"sup, not a bound) in {summary['seconds']:.1f} s")
+        return EXIT_OK
+    for t in tried:
+        rf = t["minimax_refit"]
+        extra = (f" (minimax refit: {t['sampled_max_error_before_refit']:.3e} -> {t['sampled_max_error']:.3e}, "
+                 f"{rf['rounds']} exchange rounds)") if rf else ""
+        print(f"width {'-'.join(map(str, t['hidden']))}: sampled max error {t['sampled_max_error']:.3e}{extra}, {t['seconds']:.1f} s")
+    if target is not None:
+        print(f"target sampled max error {target:.3e}: " + (
+            f"met at width {'-'.join(map(str, chosen['hidden']))}" if met else
+            f"not met up to width {'-'.join(map(str, tried[-1]['hidden']))} (the bound on width: --max-width); "
+            f"kept the best, width {'-'.join(map(str, chosen['hidden']))}"))
+    print(f"wrote {out}: {model.network_inputs} -> {chosen['hidden']} -> 1, sampled max error "
+          f"{chosen['sampled_max_error']:.3e} on a {chosen['eval_grid_per_dim']}^{len(lo)} grid (a lower estimate of the "
+          f"sup, not a bound)")
     return EXIT_OK
 
 
@@ -344,8 +380,12 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
     t.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
     t.add_argument("--config", help="named configuration of the model (workspace + network)")
-    t.add_argument("--hidden", type=int_in(1, 4096), nargs="+", default=[5], metavar="W",
-                   help="hidden layer widths (default: 5)")
+    t.add_argument("--hidden", type=int_in(1, 4096), nargs="+", default=None, metavar="W",
+                   help="hidden layer widths (default: selected, see --target-epsilon)")
+    t.add_argument("--target-epsilon", type=positive_float, default=None, metavar="E",
+                   help="without --hidden: grow the width (5, 8, 16, 32, 64) until the sampled max error is <= E "
+                        "(default: 1.5%% of u_bar/u_scale)")
+    t.add_argument("--max-width", type=int_in(1, 4096), default=64, help="largest width the selection tries (default 64)")
     t.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     t.add_argument("--mse-steps", type=int_in(0, 10**7), default=3000)
     t.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)

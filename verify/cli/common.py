@@ -9,6 +9,7 @@ Exit codes (contracts section 5): :data:`EXIT_OK` success, :data:`EXIT_REFUTED` 
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import sys
 from pathlib import Path
@@ -123,6 +124,17 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
         return v
 
     return parse
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (usage error, exit 2, otherwise)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {text!r}")
+    return v
 
 
 def json_default(o: object) -> Any:
