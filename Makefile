@@ -46,6 +46,8 @@ report-check: $(STAMP)
 proofs: $(STAMP)
 	$(BIN)/verify certify quad1d --gain fmpc --out proofs/quad1d_fmpc.json
 	$(BIN)/verify certify quad1d --config paper --out proofs/quad1d_paper.json
+	$(BIN)/verify certify quad1d --config tight --out proofs/quad1d_tight.json
+	$(BIN)/verify certify aircraft --config tight --gain lmi_k0.1 --out proofs/aircraft_tight.json
 	$(BIN)/verify certify quad1d --method direct --out proofs/quad1d_direct.json
 
 bench: $(STAMP)

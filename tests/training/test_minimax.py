@@ -106,3 +106,19 @@ def test_verify_train_refits_by_default(tmp_path: Path, capsys: pytest.CaptureFi
     assert refit["sampled_max_error"] <= plain["sampled_max_error"]
     meta = load_network(tmp_path / "a.json").metadata["training"]
     assert meta["sampled_max_error_before_refit"] == plain["sampled_max_error"]
+
+
+def test_training_point_sets_do_not_grow_with_the_dimension() -> None:
+    """Grids up to the budget (three inputs keep their grids), samples with the corners beyond."""
+    from verify.network.train import MAX_GRID_POINTS, MAX_TRAIN_POINTS, grid, point_set, train_network, TrainSettings
+
+    lo3, hi3 = -np.ones(3), np.ones(3)
+    assert np.array_equal(point_set(lo3, hi3, 41, 0), grid(lo3, hi3, 41))
+    lo6, hi6 = -np.ones(6), np.ones(6)
+    P = point_set(lo6, hi6, 41, 0)
+    assert P.shape == (MAX_GRID_POINTS + 64, 6) and np.all(np.abs(P) <= 1)
+    assert np.array_equal(P, point_set(lo6, hi6, 41, 0))  # seeded
+    assert point_set(lo6, hi6, 24, 1, MAX_TRAIN_POINTS).shape[0] == MAX_TRAIN_POINTS + 64
+    res = train_network(lambda X: np.sin(X).sum(axis=1), [f"z{i + 1}" for i in range(6)], lo6, hi6,
+                        settings=TrainSettings(hidden=(4,), mse_steps=5, minimax_steps=5, restarts=1))
+    assert np.isfinite(res.sampled_max_error)

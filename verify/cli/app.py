@@ -208,9 +208,13 @@ def cmd_train(args: argparse.Namespace) -> int:
             f"met at width {'-'.join(map(str, chosen['hidden']))}" if met else
             f"not met up to width {'-'.join(map(str, tried[-1]['hidden']))} (the bound on width: --max-width); "
             f"kept the best, width {'-'.join(map(str, chosen['hidden']))}"))
+    from verify.network.train import MAX_GRID_POINTS
+
+    n_eval = chosen["eval_grid_per_dim"]
+    where = (f"a {n_eval}^{len(lo)} grid" if n_eval ** len(lo) <= MAX_GRID_POINTS else
+             f"{MAX_GRID_POINTS} sampled points and the corners")
     print(f"wrote {out}: {model.network_inputs} -> {chosen['hidden']} -> 1, sampled max error "
-          f"{chosen['sampled_max_error']:.3e} on a {chosen['eval_grid_per_dim']}^{len(lo)} grid (a lower estimate of the "
-          f"sup, not a bound)")
+          f"{chosen['sampled_max_error']:.3e} on {where} (a lower estimate of the sup, not a bound)")
     return EXIT_OK
 
 

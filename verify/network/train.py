@@ -91,10 +91,47 @@ class TrainResult:
     history: tuple[float, ...] = field(default_factory=tuple)
 
 
+#: Largest tensor grid used for evaluation (and :data:`MAX_TRAIN_POINTS` for training); beyond it
+#: (four inputs and more) the points are sampled uniformly instead (the box's corners included), so
+#: that the cost no longer grows exponentially with the input dimension.
+MAX_GRID_POINTS = 100_000
+#: Largest training grid (24^3 = 13,824 points for three inputs stays a grid).
+MAX_TRAIN_POINTS = 30_000
+#: Seed of the sampled evaluation set (fixed: the reported error is comparable across trainings).
+EVAL_SEED = 20261215
+
+
 def grid(lower: np.ndarray, upper: np.ndarray, n: int) -> np.ndarray:
     """Uniform tensor grid with ``n`` points per dimension (corners included)."""
     axes = [np.linspace(lo, hi, n) for lo, hi in zip(lower, upper)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(lower))
+
+
+def point_set(lower: np.ndarray, upper: np.ndarray, n: int, seed: int, budget: int = MAX_GRID_POINTS) -> np.ndarray:
+    """The ``n``-per-input grid of the box when it has at most ``budget`` points, else ``budget``
+    uniform points (seeded) and the box's corners.
+
+    Parameters
+    ----------
+    lower, upper
+        The box.
+    n
+        Grid points per input.
+    seed
+        Seed of the sample (used only beyond the grid budget).
+    budget
+        Largest number of grid points.
+
+    Returns
+    -------
+    numpy.ndarray
+        The points, one per row.
+    """
+    d = len(lower)
+    if n ** d <= budget:
+        return grid(lower, upper, n)
+    corners = grid(lower, upper, 2)
+    return np.vstack([corners, np.random.default_rng(seed).uniform(lower, upper, size=(budget, d))])
 
 
 def train_network(
@@ -121,7 +158,7 @@ def train_network(
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
 
-    Xg = grid(lower, upper, settings.grid_points)
+    Xg = point_set(lower, upper, settings.grid_points, settings.seed, MAX_TRAIN_POINTS)
     rng = np.random.default_rng(settings.seed)
     Xr = rng.uniform(lower, upper, size=(min(20000, 4 * len(Xg)), len(inputs)))
     X = np.vstack([Xg, Xr])
@@ -211,7 +248,8 @@ def _fold(model: Any, inputs: Sequence[str], centre: np.ndarray, half: np.ndarra
 
 
 def sampled_error(net: ReluNetwork, target: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray, n: int) -> tuple[float, float]:
-    """Max and RMS of ``|N - target|`` on the ``n``-per-input grid of the box (corners included)."""
-    X = grid(lower, upper, n)
+    """Max and RMS of ``|N - target|`` on :func:`point_set` (the ``n``-per-input grid of the box, or
+    a fixed sample of it beyond :data:`MAX_GRID_POINTS` points)."""
+    X = point_set(lower, upper, n, EVAL_SEED)
     e = net.forward(X) - np.asarray(target(X), dtype=float)
     return float(np.max(np.abs(e))), float(np.sqrt(np.mean(e**2)))
