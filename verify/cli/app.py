@@ -125,39 +125,42 @@ TRAIN_TARGET_FRACTION = 0.015
 
 def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) -> dict[str, Any]:
     """Train one network (and refit it unless ``--no-refit``); its figures and the network."""
-    from verify.network import ReluNetwork
-    from verify.network.train import TrainSettings, sampled_error, train_network
+    from verify.training import train_for_sup
 
-    settings = TrainSettings(hidden=hidden, seed=args.seed, mse_steps=args.mse_steps,
-                             minimax_steps=args.minimax_steps, restarts=args.restarts)
-    lo, hi = model.workspace
     bar = Progress(f"training {model.name} ({'-'.join(map(str, hidden))})")
-    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=bar)
+    tn = train_for_sup(model, hidden, seed=args.seed, mse_steps=args.mse_steps, minimax_steps=args.minimax_steps,
+                       restarts=args.restarts, refit=args.refit, progress=bar)
     bar.close()
-    trained, max_err, rms = res.network, res.sampled_max_error, res.sampled_rms_error
-    meta = dict(trained.metadata)
-    refit = None
-    if args.refit:
-        from verify.training import chebyshev_refit
+    return {"network": tn.network, **tn.summary()}
 
-        refit = chebyshev_refit(trained, model.target, lo, hi, seed=args.seed)
-        trained = refit.network
-        max_err, rms = sampled_error(trained, model.target, lo, hi, res.eval_grid)
-        meta["training"] = dict(meta.get("training", {}), sampled_max_error=max_err, sampled_rms_error=rms,
-                                minimax_refit={k: v for k, v in refit.to_dict().items() if k != "seconds"},
-                                sampled_max_error_before_refit=res.sampled_max_error)
-    meta["model"] = model.name
-    meta["config"] = model.config
-    return {
-        "network": ReluNetwork(trained.inputs, trained.weights, trained.biases, meta),
-        "hidden": list(hidden),
-        "sampled_max_error": max_err,
-        "sampled_rms_error": rms,
-        "sampled_max_error_before_refit": res.sampled_max_error,
-        "eval_grid_per_dim": res.eval_grid,
-        "seconds": res.seconds + (refit.seconds if refit else 0.0),
-        "minimax_refit": None if refit is None else refit.to_dict(),
-    }
+
+@command()
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run ``verify sweep``: train and certify one network per width (and depth); print the table,
+    write networks, certificates, ``sweep.json`` and ``sweep.png`` to ``--out``."""
+    from pathlib import Path
+
+    from verify.certify.sweep import run_sweep
+
+    out_dir = None
+    if args.out is not None:
+        out_dir = Path(args.out)
+        if out_dir.exists() and not out_dir.is_dir():
+            from verify.errors import InputError
+
+            raise InputError(f"{out_dir}: --out: expected a folder")
+    res = run_sweep(args.model, args.widths, depths=args.depths, config=args.config, gain_name=args.gain,
+                    seed=args.seed, reference=not args.no_reference, out_dir=out_dir,
+                    train_options={"mse_steps": args.mse_steps, "minimax_steps": args.minimax_steps,
+                                   "restarts": args.restarts, "refit": args.refit},
+                    progress=None if args.json else (lambda line: print(line, file=sys.stderr)))
+    if args.json:
+        _emit(res.to_dict())
+    else:
+        print(res.table())
+        if out_dir is not None:
+            print(f"wrote {out_dir}/sweep.json, {out_dir}/sweep.png, the networks and certificates")
+    return EXIT_OK
 
 
 @command()
@@ -399,6 +402,23 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", help="output file (default: the model's network file)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_train)
+
+    sw = sub.add_parser("sweep", help="train and certify one network per width: how large a network is needed")
+    sw.add_argument("model", help="shipped model name (quad1d, aircraft) or a model folder")
+    sw.add_argument("--widths", type=int_in(1, 4096), nargs="+", required=True, metavar="W")
+    sw.add_argument("--depths", type=int_in(1, 32), nargs="+", default=[1], metavar="D",
+                    help="numbers of hidden layers (default: 1)")
+    sw.add_argument("--config", help="named configuration of the model (workspace)")
+    sw.add_argument("--gain", help="gain preset name (default: the model's default preset)")
+    sw.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+    sw.add_argument("--mse-steps", type=int_in(0, 10**7), default=3000)
+    sw.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
+    sw.add_argument("--restarts", type=int_in(1, 1000), default=3)
+    sw.add_argument("--no-refit", dest="refit", action="store_false", help="skip the minimax refit")
+    sw.add_argument("--no-reference", action="store_true", help="skip the direct route's reference level")
+    sw.add_argument("--out", help="folder for the networks, certificates, sweep.json and sweep.png")
+    sw.add_argument("--json", action="store_true")
+    sw.set_defaults(func=cmd_sweep)
 
     lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
     lv.add_argument("problem", help="problem JSON file")

@@ -1,0 +1,39 @@
+"""verify sweep on a small sweep (aircraft, widths 3 and 5, few training steps): one row per
+network, every certificate accepted by the kernel, the level ratio against the direct route, the
+files, JSON and the figure."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+
+from verify.check import check_file
+from verify.cli import main
+
+
+def test_small_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "sweep"
+    args = ["sweep", "aircraft", "--widths", "3", "5", "--mse-steps", "80", "--minimax-steps", "80",
+            "--restarts", "1", "--gain", "lmi_k0.1", "--out", str(out), "--json"]
+    assert main(args) == 0
+    res = json.loads(capsys.readouterr().out)
+    rows = res["rows"]
+    assert [r["hidden"] for r in rows] == [[3], [5]]
+    ref = Fraction(res["reference_level"])
+    for r in rows:
+        assert r["status"] == "verified"
+        assert check_file(r["certificate_file"])["status"] == "verified"
+        assert r["level_ratio"] == pytest.approx(float(Fraction(r["level"]) / ref))
+        assert 0 < r["level_ratio"] < 1.01 and r["leaves"] >= 1 and r["regions"] >= 1
+        assert Path(r["network_file"]).is_file()
+    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((out / "sweep.json").read_text())["rows"] == rows
+
+
+def test_sweep_needs_widths(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "aircraft"])
+    assert exc.value.code == 2

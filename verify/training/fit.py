@@ -1,0 +1,104 @@
+"""One network trained for the sup norm: the torch training of :mod:`verify.network.train`, then
+the minimax refit of :mod:`verify.training.minimax`, with the figures ``verify train`` and
+``verify sweep`` report."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from verify.network.core import ReluNetwork
+from verify.network.train import TrainSettings, sampled_error, train_network
+from verify.training.minimax import chebyshev_refit
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.model.model import FlatModel
+
+__all__ = ["TrainedNetwork", "train_for_sup"]
+
+
+@dataclass(frozen=True)
+class TrainedNetwork:
+    """A network trained by :func:`train_for_sup` and its figures (sampled errors are lower
+    estimates of the sup, not bounds).
+
+    Attributes
+    ----------
+    network
+        The network, with the training recorded in its metadata.
+    hidden
+        Its hidden widths.
+    sampled_max_error, sampled_rms_error
+        On the evaluation point set, after the refit.
+    sampled_max_error_before_refit
+        The same before it.
+    eval_grid_per_dim
+        Points per input of the evaluation grid (sampled beyond its budget).
+    seconds
+        Training and refit time.
+    minimax_refit
+        The refit's figures (:meth:`~verify.training.minimax.RefitResult.to_dict`), or None.
+    """
+
+    network: ReluNetwork
+    hidden: tuple[int, ...]
+    sampled_max_error: float
+    sampled_rms_error: float
+    sampled_max_error_before_refit: float
+    eval_grid_per_dim: int
+    seconds: float
+    minimax_refit: dict[str, Any] | None
+
+    def summary(self) -> dict[str, Any]:
+        """The figures (not the network) as a JSON-ready dict."""
+        return {"hidden": list(self.hidden), "sampled_max_error": self.sampled_max_error,
+                "sampled_rms_error": self.sampled_rms_error,
+                "sampled_max_error_before_refit": self.sampled_max_error_before_refit,
+                "eval_grid_per_dim": self.eval_grid_per_dim, "seconds": self.seconds,
+                "minimax_refit": self.minimax_refit}
+
+
+def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, mse_steps: int = 3000,
+                  minimax_steps: int = 4000, restarts: int = 3, refit: bool = True,
+                  progress: Callable[[float], None] | None = None) -> TrainedNetwork:
+    """Train the model's ``phi_u/u_scale`` on its workspace, then refit the output layer.
+
+    Parameters
+    ----------
+    model
+        The flat model (its target, workspace, name and configuration).
+    hidden
+        Hidden layer widths.
+    seed, mse_steps, minimax_steps, restarts
+        As in :class:`~verify.network.train.TrainSettings`; ``seed`` also seeds the refit.
+    refit
+        Run the minimax refit (:func:`~verify.training.minimax.chebyshev_refit`).
+    progress
+        Called with the fraction of the torch training done.
+
+    Returns
+    -------
+    TrainedNetwork
+        The network (metadata: training settings, sampled errors, the refit, model, config).
+    """
+    settings = TrainSettings(hidden=tuple(hidden), seed=seed, mse_steps=mse_steps,
+                             minimax_steps=minimax_steps, restarts=restarts)
+    lo, hi = model.workspace
+    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=progress)
+    net, max_err, rms = res.network, res.sampled_max_error, res.sampled_rms_error
+    meta = dict(net.metadata)
+    figures = None
+    seconds = res.seconds
+    if refit:
+        rf = chebyshev_refit(net, model.target, lo, hi, seed=seed)
+        net, seconds = rf.network, seconds + rf.seconds
+        max_err, rms = sampled_error(net, model.target, lo, hi, res.eval_grid)
+        figures = rf.to_dict()
+        meta["training"] = dict(meta.get("training", {}), sampled_max_error=max_err, sampled_rms_error=rms,
+                                minimax_refit={k: v for k, v in figures.items() if k != "seconds"},
+                                sampled_max_error_before_refit=res.sampled_max_error)
+    meta["model"] = model.name
+    meta["config"] = model.config
+    return TrainedNetwork(ReluNetwork(net.inputs, net.weights, net.biases, meta), tuple(hidden), max_err, rms,
+                          res.sampled_max_error, res.eval_grid, seconds, figures)
