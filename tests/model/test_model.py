@@ -88,7 +88,7 @@ def test_paper_config(quad):
         (Fraction(-3, 2), Fraction(-11, 10), Fraction(-3, 4)),
         (Fraction(3, 2), Fraction(11, 10), Fraction(3, 4)),
     )
-    with pytest.raises(InputError, match=r"model.toml: configs: unknown configuration 'nope' \(available: paper\)"):
+    with pytest.raises(InputError, match=r"model.toml: configs: unknown configuration 'nope' \(available: paper, tight\)"):
         load_model("quad1d", config="nope")
 
 

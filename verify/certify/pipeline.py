@@ -237,7 +237,12 @@ def certify_model(
     t = time.perf_counter()
     es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4)
     timings["second_pass_epsilon"] = time.perf_counter() - t
-    summary["second_pass_epsilon"] = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
+    sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
+    if es.status == "inconclusive" and "time limit" in es.reason:
+        # stopped by the clock: the partial figures depend on the machine's speed; keep the
+        # certificate byte-identical across runs by recording only what does not
+        sp = {"status": es.status, "claimed": es.claimed, "reason": "time limit reached (partial figures not recorded: they depend on timing)"}
+    summary["second_pass_epsilon"] = sp
     lines.append(f"second pass (MILP error search against the certified epsilon): {es.status}")
 
     # -- the witnesses ------------------------------------------------------------------------------
