@@ -31,6 +31,13 @@ def test_small_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
         assert Path(r["network_file"]).is_file()
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "sweep.json").read_text())["rows"] == rows
+    # the report gains the sweep's figure and table
+    rep = tmp_path / "report"
+    cert = Path(__file__).resolve().parents[2] / "proofs" / "aircraft_tight.json"
+    assert main(["report", str(cert), "--out", str(rep), "--sweep", str(out)]) == 0
+    page = (rep / "index.html").read_text()
+    assert "fig_sweep.png" in page and 'id="sweep"' in page and (rep / "fig_sweep.png").is_file()
+    assert main(["report", str(cert), "--out", str(tmp_path / "r2"), "--sweep", str(tmp_path / "nothing")]) == 2
 
 
 def test_sweep_needs_widths(capsys: pytest.CaptureFixture[str]) -> None:

@@ -98,6 +98,12 @@ class SweepResult:
         return {"model": self.model, "config": self.config, "gain": self.gain, "reference_level": self.reference_level,
                 "rows": [r.to_dict() for r in self.rows], "seconds": self.seconds}
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SweepResult:
+        """The sweep written by :meth:`to_dict` (``sweep.json``)."""
+        rows = tuple(SweepRow(**{**r, "hidden": tuple(int(h) for h in r["hidden"])}) for r in d["rows"])
+        return cls(str(d["model"]), d.get("config"), str(d["gain"]), d.get("reference_level"), rows, float(d.get("seconds", 0.0)))
+
     def table(self) -> str:
         """A plain-text table, one line per network."""
         head = (f"{'network':>12} {'sampled err':>12} {'epsilon':>12} {'eps/wit':>8} {'leaves':>7} {'level':>14} "

@@ -44,6 +44,7 @@ def add_report_parser(sub: Any) -> argparse.ArgumentParser:
     r.add_argument("--simulations", metavar="FILE",
                    help="controller simulations (JSON) for the comparison section (default: DIR/../simulations.json "
                         "when it exists; skipped otherwise)")
+    r.add_argument("--sweep", metavar="DIR", help="a verify sweep output folder: adds its figure and table")
     r.add_argument("--json", action="store_true", help="print one JSON object (what was written)")
     r.set_defaults(func=cmd_report)
     return r
@@ -60,7 +61,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         from verify.files.jsonio import read_json
 
         read_json(args.simulations, what="simulations file")  # strict: fails now, naming the file and field
-    res = report_certificate(args.certificate, args.out, simulations=args.simulations)
+    if args.sweep is not None:
+        from pathlib import Path
+
+        from verify.files.jsonio import read_json
+
+        sp = Path(args.sweep)
+        read_json(sp / "sweep.json" if sp.is_dir() else sp, what="sweep file")  # strict: fails now, naming the file
+    res = report_certificate(args.certificate, args.out, simulations=args.simulations, sweep=args.sweep)
     k = res.kernel or {}
     verdict = "valid" if k.get("valid") else str(k.get("status", "inconclusive"))
     if args.json:

@@ -326,6 +326,20 @@ def epsilon_section(subject: Subject, an: Analysis) -> str:
 
 
 @_section_doc
+def sweep_section(sweep: Any) -> str:
+    """The HTML of a ``verify sweep``: one table row per network (how large a network is needed)."""
+    rows = [("-".join(map(str, r.hidden)), fmt(r.sampled_max_error, 4), esc(r.epsilon), fmt(r.epsilon_ratio, 5), str(r.leaves),
+             esc(r.level), fmt(r.level_ratio, 4) if r.level_ratio is not None else "—", str(r.regions), fmt(r.certify_seconds, 3),
+             fmt(r.check_seconds, 3), esc(r.status)) for r in sweep.rows]
+    ref = esc(sweep.reference_level) if sweep.reference_level is not None else "not computed"
+    body = (f"<p>verify sweep of {esc(sweep.model)} (gain {esc(sweep.gain)}): the direct route's certified level on "
+            f"phi_u, the reference, is {ref}.</p>" +
+            table(rows, ["network", "sampled error", "epsilon", "epsilon / witness", "leaves", "level", "level / reference",
+                         "regions", "certify s", "check s", "status"]))
+    return _section("sweep", "How large a network?", body)
+
+
+@_section_doc
 def tightness_section(subject: Subject, an: Analysis) -> str:
     """The HTML of the tightness section: level / exact-constraint limit (ray cast)."""
     if an.ray is None or subject.level is None:

@@ -114,7 +114,8 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
                  verdict: Mapping[str, Any] | None = None,
                  simulations: str | Path | None = None, audit: Mapping[str, Any] | None = None,
                  audit_command: str | None = None, extra_files: Mapping[str, str] | None = None,
-                 analysis: Analysis | None = None, title: str | None = None, ray: Any = None) -> ReportResult:
+                 analysis: Analysis | None = None, title: str | None = None, ray: Any = None,
+                 sweep: str | Path | None = None) -> ReportResult:
     """Compute, draw and write the report of ``subject`` into ``out_dir``.
 
     Raises
@@ -148,6 +149,9 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
         The page title (default: "Certificate report: MODEL").
     ray
         A ray cast already computed for this model and gain (reused).
+    sweep
+        A ``verify sweep`` output folder (or its ``sweep.json``): the report gains its figure and
+        table (how large a network is needed).
     """
     from verify.report import figures as figs
     from verify.report import html as H
@@ -159,6 +163,17 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
     sims = Path(simulations) if simulations is not None else find_simulations(out)
     if simulations is not None and not sims.is_file():  # type: ignore[union-attr]
         raise InputError(f"--simulations: {sims}: no such file")
+    sweep_res = None
+    if sweep is not None:
+        from verify.certify.sweep import SweepResult
+        from verify.files.jsonio import read_json
+
+        sp = Path(sweep)
+        sp = sp / "sweep.json" if sp.is_dir() else sp
+        try:
+            sweep_res = SweepResult.from_dict(read_json(sp, what="sweep file"))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{sp}: not a verify sweep file ({exc})") from None
     # -- the kernel first: a rejected certificate raises here, before any work or file ----------------
     kernel: dict[str, Any] | None = None
     if cert_text is not None:
@@ -194,6 +209,15 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
                 an.timings[f"figure_{name}"] = time.perf_counter() - t
             written.append(fname)
             fig_html[name] = H.figure_html(fname, title_, caption)
+        sweep_html = ""
+        if sweep_res is not None:
+            with figs.style():
+                sweep_res.plot(tmp / "fig_sweep.png")
+            written.append("fig_sweep.png")
+            sweep_html = H.sweep_section(sweep_res) + H.figure_html(
+                "fig_sweep.png", "Level ratio and certify time against width",
+                "Each network trained for the sup norm and certified end to end by verify sweep; the level is "
+                "divided by the direct route's certified level on phi_u (no network).")
         # the direct-method figures are not "missing" from a network certificate
         fig_skips = {k: v for k, v in fig_skips.items() if not (k.startswith("direct") and not subject.direct)}
         main_figs = [fig_html[k] for k in ("network", "zk", "zk_slices", "direct", "invariance", "multigains")
@@ -206,6 +230,7 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
             H.epsilon_section(subject, an) + fig_html.get("epsilon", ""),
             H.direct_section(subject) + fig_html.get("direct_tree", ""),
             H.tightness_section(subject, an) + fig_html.get("tightness", ""),
+            sweep_html,
             H.invariance_section(subject, an),
             H.multigains_section(subject, an),
             H.controllers_section(subject, an, fig_html.get("controllers", "")),
@@ -231,7 +256,7 @@ def write_report(subject: Subject, out_dir: str | Path, *, cert_text: str | None
 
 
 def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
-                       simulations: str | Path | None = None) -> ReportResult:
+                       simulations: str | Path | None = None, sweep: str | Path | None = None) -> ReportResult:
     """``verify report CERT --out DIR``: run the kernel on the certificate, then write its report.
 
     The file is read once, by :func:`verify.certify.certificate.load_checked`, which runs the trusted kernel
@@ -251,7 +276,7 @@ def report_certificate(cert_path: str | Path, out_dir: str | Path, *,
         raise InputError(f"{p}: expected a JSON object (a certificate)")
     data = json.loads(json.dumps(data))  # a private copy: the kernel's memo keeps the original
     subject = subject_from_certificate(data, source=str(p), path=display_path(p))
-    return write_report(subject, out, verdict={**verdict, "seconds": seconds}, simulations=simulations)
+    return write_report(subject, out, verdict={**verdict, "seconds": seconds}, simulations=simulations, sweep=sweep)
 
 
 def figure_names(result: ReportResult) -> Sequence[str]:
