@@ -127,13 +127,13 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
 
 
 def positive_float(text: str) -> float:
-    """An argparse type: a finite number > 0 (usage error, exit 2, otherwise)."""
+    """An argparse type: a finite positive number (usage error, exit 2, otherwise)."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
     if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
     return v
 
 

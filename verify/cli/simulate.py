@@ -21,7 +21,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json, int_in
+from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json, int_in, positive_float
 
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
@@ -29,16 +29,6 @@ __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 MAX_STEPS = 1_000_000
 #: Largest MPC horizon (intervals) accepted on the command line.
 MAX_HORIZON = 10_000
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
-    return v
 
 
 def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
@@ -54,13 +44,13 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
     s.add_argument("--controller", required=True, choices=CONTROLLERS, help="CLF-QP, reference governor, flatness MPC, quasi-infinite MPC")
     s.add_argument("--case", type=int, choices=(1, 2), help="paper scenario: x(0) of case 1 or 2")
     s.add_argument("--x0", nargs="+", type=float, metavar="X", help="initial state instead of --case")
-    s.add_argument("--dt", type=_positive, default=DEFAULT_DT, help=f"sample (zero-order-hold) period in s (default {DEFAULT_DT})")
-    s.add_argument("--t-final", type=_positive, default=None,
+    s.add_argument("--dt", type=positive_float, default=DEFAULT_DT, help=f"sample (zero-order-hold) period in s (default {DEFAULT_DT})")
+    s.add_argument("--t-final", type=positive_float, default=None,
                    help="final time in s (default: " + ", ".join(f"case {k}: {v:g}" for k, v in DEFAULT_T_FINAL.items()) + ")")
     s.add_argument("--certificate", metavar="F", help="certificate file, checked by the trusted kernel before use (default: proofs/MODEL.json; "
                         "FMPC: proofs/MODEL_fmpc.json; qMPC uses none)")
     s.add_argument("--horizon", type=int_in(1, MAX_HORIZON), metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
-    s.add_argument("--step", type=_positive, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
+    s.add_argument("--step", type=positive_float, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
     s.add_argument("--trace", action="store_true", help="with --json: include per-step controller diagnostics")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
