@@ -122,3 +122,17 @@ def test_training_point_sets_do_not_grow_with_the_dimension() -> None:
     res = train_network(lambda X: np.sin(X).sum(axis=1), [f"z{i + 1}" for i in range(6)], lo6, hi6,
                         settings=TrainSettings(hidden=(4,), mse_steps=5, minimax_steps=5, restarts=1))
     assert np.isfinite(res.sampled_max_error)
+
+
+def test_parallel_restarts_give_the_same_network() -> None:
+    """The seeded restarts in two worker processes train the same network, bit for bit."""
+    from verify.network.train import TrainSettings, train_network
+
+    model = load_model("quad1d")
+    lo, hi = model.workspace
+    s = TrainSettings(hidden=(4,), mse_steps=30, minimax_steps=30, restarts=2)
+    one = train_network(model.target, model.network_inputs, lo, hi, settings=s, jobs=1)
+    two = train_network(model.target, model.network_inputs, lo, hi, settings=s, jobs=2)
+    assert one.history == two.history
+    for a, b in zip(one.network.weights + one.network.biases, two.network.weights + two.network.biases):
+        assert np.array_equal(np.asarray(a), np.asarray(b))

@@ -123,13 +123,20 @@ TRAIN_WIDTHS = (5, 8, 16, 32, 64)
 TRAIN_TARGET_FRACTION = 0.015
 
 
+def _jobs(args: argparse.Namespace) -> int:
+    """Worker processes for the training restarts: ``--jobs``, default one per core up to the restarts."""
+    import os
+
+    return args.jobs if args.jobs is not None else max(1, min(args.restarts, os.cpu_count() or 1))
+
+
 def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) -> dict[str, Any]:
     """Train one network (and refit it unless ``--no-refit``); its figures and the network."""
     from verify.training import train_for_sup
 
     bar = Progress(f"training {model.name} ({'-'.join(map(str, hidden))})")
     tn = train_for_sup(model, hidden, seed=args.seed, mse_steps=args.mse_steps, minimax_steps=args.minimax_steps,
-                       restarts=args.restarts, refit=args.refit, progress=bar)
+                       restarts=args.restarts, refit=args.refit, progress=bar, jobs=_jobs(args))
     bar.close()
     return {"network": tn.network, **tn.summary()}
 
@@ -152,7 +159,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     res = run_sweep(args.model, args.widths, depths=args.depths, config=args.config, gain_name=args.gain,
                     seed=args.seed, reference=not args.no_reference, out_dir=out_dir,
                     train_options={"mse_steps": args.mse_steps, "minimax_steps": args.minimax_steps,
-                                   "restarts": args.restarts, "refit": args.refit},
+                                   "restarts": args.restarts, "refit": args.refit, "jobs": _jobs(args)},
                     progress=None if args.json else (lambda line: print(line, file=sys.stderr)))
     if args.json:
         _emit(res.to_dict())
@@ -397,6 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--mse-steps", type=int_in(0, 10**7), default=3000)
     t.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
     t.add_argument("--restarts", type=int_in(1, 1000), default=3)
+    t.add_argument("--jobs", type=int_in(1, 256), default=None,
+                   help="worker processes for the restarts (default: one per core, at most --restarts; same network)")
     t.add_argument("--no-refit", dest="refit", action="store_false",
                    help="skip the minimax refit of the output layer (Chebyshev LP with an exchange loop; on by default)")
     t.add_argument("--out", help="output file (default: the model's network file)")
@@ -415,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
     sw.add_argument("--restarts", type=int_in(1, 1000), default=3)
     sw.add_argument("--no-refit", dest="refit", action="store_false", help="skip the minimax refit")
+    sw.add_argument("--jobs", type=int_in(1, 256), default=None, help="worker processes for the training restarts")
     sw.add_argument("--no-reference", action="store_true", help="skip the direct route's reference level")
     sw.add_argument("--out", help="folder for the networks, certificates, sweep.json and sweep.png")
     sw.add_argument("--json", action="store_true")

@@ -142,11 +142,13 @@ def train_network(
     *,
     settings: TrainSettings = TrainSettings(),
     progress: Callable[[float], None] | None = None,
+    jobs: int = 1,
 ) -> TrainResult:
     """Train a ReLU network approximating ``target`` (numpy, rows in ``inputs`` order) on the box.
 
     Returns the network in raw units with metadata (settings, sampled errors, box) and the sampled
-    max error on an evaluation grid distinct from the training grid.
+    max error on an evaluation grid distinct from the training grid. ``jobs > 1`` runs the seeded
+    restarts in that many worker processes: the same networks, bit for bit, sooner.
     """
     import torch
 
@@ -173,43 +175,29 @@ def train_network(
 
     best: tuple[float, ReluNetwork] | None = None
     history: list[float] = []
+    job = (Xt.numpy(), yt.numpy(), len(inputs), tuple(settings.hidden), settings.seed, settings.mse_steps,
+           settings.minimax_steps, settings.p_max, settings.lr)
     total = settings.restarts * (settings.mse_steps + settings.minimax_steps)
-    done = 0
-    for r in range(settings.restarts):
-        torch.manual_seed(settings.seed * 1000 + r)
-        sizes = [len(inputs), *settings.hidden, 1]
-        mods: list[Any] = []
-        for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
-            mods.append(torch.nn.Linear(a, b).double())
-            if k < len(sizes) - 2:
-                mods.append(torch.nn.ReLU())
-        model = torch.nn.Sequential(*mods)
-        opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, settings.mse_steps))
-        for step in range(settings.mse_steps):
-            opt.zero_grad()
-            loss = torch.mean((model(Xt)[:, 0] - yt) ** 2)
-            loss.backward()
-            opt.step()
-            sched.step()
-            done += 1
-            if progress and step % 200 == 0:
-                progress(done / total)
-        opt = torch.optim.Adam(model.parameters(), lr=settings.lr / 5)
-        n_mm = settings.minimax_steps
-        for step in range(n_mm):
-            frac = step / max(1, n_mm - 1)
-            p = 8.0 * (settings.p_max / 8.0) ** min(1.0, 1.25 * frac)
-            opt.zero_grad()
-            e = torch.abs(model(Xt)[:, 0] - yt)
-            m = e.max().detach()
-            loss = m * torch.mean((e / m) ** p) ** (1.0 / p)
-            loss.backward()
-            opt.step()
-            done += 1
-            if progress and step % 200 == 0:
-                progress(done / total)
-        net = _fold(model, inputs, centre, half, y_mean, y_std)
+    workers = max(1, min(int(jobs), settings.restarts))
+    if workers > 1:  # independent, seeded restarts: the same networks as one after the other
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(_restart, job, r, None) for r in range(settings.restarts)]
+            results = []
+            for k, f in enumerate(futures):
+                results.append(f.result())
+                if progress:
+                    progress((k + 1) / settings.restarts)
+    else:
+        def step_progress(done: int, r: int) -> None:
+            if progress:
+                progress((r * (settings.mse_steps + settings.minimax_steps) + done) / total)
+
+        results = [_restart(job, r, step_progress) for r in range(settings.restarts)]
+    for r, (Ws, bs) in enumerate(results):
+        net = _fold_arrays(Ws, bs, inputs, centre, half, y_mean, y_std)
         err = sampled_error(net, target, lower, upper, settings.eval_points)[0]
         history.append(err)
         log.info("restart %d: sampled max error %.6g", r, err)
@@ -234,11 +222,57 @@ def train_network(
     return TrainResult(net, max_err, rms, settings.eval_points, time.perf_counter() - t0, tuple(history))
 
 
-def _fold(model: Any, inputs: Sequence[str], centre: np.ndarray, half: np.ndarray, y_mean: float, y_std: float) -> ReluNetwork:
-    """Fold the input scaling x_n = (x - centre)/half and output y = y_mean + y_std * out."""
+def _restart(job: tuple[Any, ...], r: int, progress: Callable[[int, int], None] | None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """One seeded restart (Adam on the mean square, then on a smooth p-norm of the error) on the
+    normalised data of ``job``; the trained layers as arrays. Runs in a worker process too."""
+    import torch
+
+    X, y, n_in, hidden, seed, mse_steps, minimax_steps, p_max, lr = job
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
+    torch.manual_seed(seed * 1000 + r)
+    sizes = [n_in, *hidden, 1]
+    mods: list[Any] = []
+    for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        mods.append(torch.nn.Linear(a, b).double())
+        if k < len(sizes) - 2:
+            mods.append(torch.nn.ReLU())
+    model = torch.nn.Sequential(*mods)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, mse_steps))
+    done = 0
+    for step in range(mse_steps):
+        opt.zero_grad()
+        loss = torch.mean((model(Xt)[:, 0] - yt) ** 2)
+        loss.backward()
+        opt.step()
+        sched.step()
+        done += 1
+        if progress and step % 200 == 0:
+            progress(done, r)
+    opt = torch.optim.Adam(model.parameters(), lr=lr / 5)
+    for step in range(minimax_steps):
+        frac = step / max(1, minimax_steps - 1)
+        p = 8.0 * (p_max / 8.0) ** min(1.0, 1.25 * frac)
+        opt.zero_grad()
+        e = torch.abs(model(Xt)[:, 0] - yt)
+        m = e.max().detach()
+        loss = m * torch.mean((e / m) ** p) ** (1.0 / p)
+        loss.backward()
+        opt.step()
+        done += 1
+        if progress and step % 200 == 0:
+            progress(done, r)
     lins = [m for m in model if hasattr(m, "weight")]
-    Ws = [m.weight.detach().numpy().astype(float).copy() for m in lins]
-    bs = [m.bias.detach().numpy().astype(float).copy() for m in lins]
+    return ([m.weight.detach().numpy().astype(float).copy() for m in lins],
+            [m.bias.detach().numpy().astype(float).copy() for m in lins])
+
+
+def _fold_arrays(Ws: list[np.ndarray], bs: list[np.ndarray], inputs: Sequence[str], centre: np.ndarray, half: np.ndarray,
+                 y_mean: float, y_std: float) -> ReluNetwork:
+    """Fold the input scaling x_n = (x - centre)/half and output y = y_mean + y_std * out."""
+    Ws, bs = [w.copy() for w in Ws], [b.copy() for b in bs]
     W0 = Ws[0] / half[None, :]
     b0 = bs[0] - W0 @ centre
     Ws[0], bs[0] = W0, b0

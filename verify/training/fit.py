@@ -61,7 +61,7 @@ class TrainedNetwork:
 
 def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, mse_steps: int = 3000,
                   minimax_steps: int = 4000, restarts: int = 3, refit: bool = True,
-                  progress: Callable[[float], None] | None = None) -> TrainedNetwork:
+                  progress: Callable[[float], None] | None = None, jobs: int = 1) -> TrainedNetwork:
     """Train the model's ``phi_u/u_scale`` on its workspace, then refit the output layer.
 
     Parameters
@@ -76,6 +76,8 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
         Run the minimax refit (:func:`~verify.training.minimax.chebyshev_refit`).
     progress
         Called with the fraction of the torch training done.
+    jobs
+        Worker processes for the restarts (the same network whatever the number).
 
     Returns
     -------
@@ -85,7 +87,7 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     settings = TrainSettings(hidden=tuple(hidden), seed=seed, mse_steps=mse_steps,
                              minimax_steps=minimax_steps, restarts=restarts)
     lo, hi = model.workspace
-    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=progress)
+    res = train_network(model.target, model.network_inputs, lo, hi, settings=settings, progress=progress, jobs=jobs)
     net, max_err, rms = res.network, res.sampled_max_error, res.sampled_rms_error
     meta = dict(net.metadata)
     figures = None
