@@ -44,3 +44,20 @@ def test_sweep_needs_widths(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["sweep", "aircraft"])
     assert exc.value.code == 2
+
+
+def test_sweep_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Unknown model, an --out that is a file, a malformed sweep file for the report: one line on
+    stderr, exit 2, nothing written."""
+    assert main(["sweep", "nosuchmodel", "--widths", "3"]) == 2
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["sweep", "aircraft", "--widths", "3", "--out", str(f)]) == 2
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "sweep.json").write_text('{"rows": 5}')
+    cert = Path(__file__).resolve().parents[2] / "proofs" / "aircraft_tight.json"
+    assert main(["report", str(cert), "--out", str(tmp_path / "rep"), "--sweep", str(bad)]) == 2
+    assert not (tmp_path / "rep").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("Traceback" not in e for e in err) and "sweep.json" in err[2]
