@@ -44,11 +44,6 @@ QUAD = ROOT / "models" / "quad1d"
 # fixtures
 # ------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def quad() -> tuple[Any, ReluNetwork]:
-    return load_model("quad1d"), load_network(QUAD / "network.json")
-
-
-@pytest.fixture(scope="module")
 def result(quad: tuple[Any, ReluNetwork]) -> EpsilonResult:
     """The default certification (target ratio 1.01)."""
     model, net = quad

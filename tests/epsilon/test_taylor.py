@@ -17,22 +17,16 @@ from flint import arb, ctx
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from verify.check import LeafRules, kernel, load_exact
+from verify.check import kernel, load_exact
 from verify.check.expr import evaluate2, parse_expr
 from verify.epsilon import certify_epsilon
 from verify.epsilon.claim import error_bound_claim
 from verify.epsilon.enclosure import BoxEvaluator
 from verify.epsilon.taylor import TaylorLeaves, exact_leaf, piece_bound
-from verify.model import load_model
-from verify.network import ReluNetwork, load_network
+from verify.network import ReluNetwork
 
 ROOT = Path(__file__).resolve().parents[2]
 QUAD = ROOT / "models" / "quad1d"
-
-
-@pytest.fixture(scope="module")
-def quad() -> tuple[Any, ReluNetwork]:
-    return load_model("quad1d"), load_network(QUAD / "network.json")
 
 
 @pytest.fixture(scope="module")
