@@ -207,29 +207,23 @@ def run_sweep(
         direct = certify_direct_model(model_name, config=config, gain_name=gain_name)
         ref_level = direct.certificate["level"] if direct.status.value == "verified" else None
         say(f"reference (direct route on phi_u): level {ref_level}")
+    import tempfile
+
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
+    scratch = tempfile.TemporaryDirectory() if out_dir is None else None  # networks certify reads from a file
+    work = out_dir if out_dir is not None else Path(scratch.name)  # type: ignore[union-attr]
     rows: list[SweepRow] = []
     for depth in depths:
         for width in widths:
             hidden = (int(width),) * int(depth)
             shape = "-".join(map(str, hidden))
             tn = train_for_sup(model, hidden, seed=seed, **(train_options or {}))
-            net_path = (out_dir / f"network_{shape}.json") if out_dir is not None else None
-            if net_path is None:
-                import tempfile
-
-                tmp = tempfile.NamedTemporaryFile(suffix=".json", delete=False)
-                tmp.close()
-                net_path_used = Path(tmp.name)
-            else:
-                net_path_used = net_path
-            save_network(tn.network, net_path_used)
+            net_path = work / f"network_{shape}.json"
+            save_network(tn.network, net_path)
             t = time.perf_counter()
-            outcome = certify_model(model_name, config=config, gain_name=gain_name, network_path=str(net_path_used))
+            outcome = certify_model(model_name, config=config, gain_name=gain_name, network_path=str(net_path))
             t_cert = time.perf_counter() - t
-            if net_path is None:
-                net_path_used.unlink()
             cert = outcome.certificate
             text = json.dumps(cert, sort_keys=True)
             t = time.perf_counter()
@@ -243,18 +237,19 @@ def run_sweep(
             eps_c = summ.get("epsilon_certificate", {}) if isinstance(summ.get("epsilon_certificate"), dict) else {}
             level = str(cert["level"])
             ratio = float(Fraction(level) / Fraction(ref_level)) if ref_level is not None else None
-            tree = cert.get("proof", {}).get("epsilon_tree", [])
             rows.append(SweepRow(
                 hidden=hidden, sampled_max_error=tn.sampled_max_error, epsilon=str(cert["epsilon"]),
                 epsilon_ratio=float(eps_c.get("ratio", float("nan"))),
-                leaves=sum(1 for x in tree if isinstance(x, dict) or x == -1), level=level, level_ratio=ratio,
+                leaves=int(eps_c.get("leaves", 0)), level=level, level_ratio=ratio,
                 status=outcome.status.value, regions=summ.get("regions"), train_seconds=tn.seconds,
                 certify_seconds=t_cert, check_seconds=t_check,
-                network_file=str(net_path) if net_path is not None else None,
+                network_file=str(net_path) if out_dir is not None else None,
                 certificate_file=str(cert_path) if cert_path is not None else None,
             ))
             say(f"network {shape}: sampled max error {tn.sampled_max_error:.4g}, epsilon {cert['epsilon']}, "
                 f"level {level}" + (f" ({ratio:.4f} of the reference)" if ratio is not None else "") + f", {outcome.status.value}")
+    if scratch is not None:
+        scratch.cleanup()
     res = SweepResult(model.name, model.config, gain.name, ref_level, tuple(rows), time.perf_counter() - t0)
     if out_dir is not None:
         (out_dir / "sweep.json").write_text(json.dumps(res.to_dict(), indent=1) + "\n")

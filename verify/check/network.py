@@ -76,24 +76,15 @@ class Net:
         certainly non-positive, and the interval [0, 1] otherwise (always a valid enclosure).
         Matrix products in ``arb_mat`` (ball arithmetic, outward rounded)."""
         Wm = self._mats()
-        h = arb_mat([[ball(a, b)] for a, b in zip(lo, hi)])
         J: arb_mat | None = None  # Jacobian of the current layer w.r.t. the inputs
-        last = len(Wm) - 1
-        for k, W in enumerate(Wm):
-            pre = W * h
+        for W, pre in zip(Wm, self.pre_intervals(lo, hi)):
             Jk = W if J is None else W * J
-            if k == last:
-                return [Jk[0, c] for c in range(len(lo))]
-            n = pre.nrows()
-            D = arb_mat(n, n)
-            post = arb_mat(n, 1)
-            for r in range(n):
-                p = pre[r, 0] + self.ba[k][r]
+            D = arb_mat(len(pre), len(pre))
+            for r, p in enumerate(pre):
                 D[r, r] = _ONE if p > 0 else _ZERO if p <= 0 else _UNIT
-                post[r, 0] = _relu(p)
             J = D * Jk
-            h = post
-        raise AssertionError("unreachable")
+        Jo = Wm[-1] if J is None else Wm[-1] * J
+        return [Jo[0, c] for c in range(len(lo))]
 
     def pre_intervals(self, lo: list[Q], hi: list[Q]) -> list[list[arb]]:
         """Enclosures of every hidden neuron's pre-activation over the box [lo, hi] (interval

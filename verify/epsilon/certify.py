@@ -362,8 +362,9 @@ def certify_epsilon(
         except EnclosureUndefined:
             return None
 
-    def lower_of(a: Fraction | None, b: Fraction | None) -> Fraction | None:
-        return a if b is None or (a is not None and a <= b) else b
+    def better(a: Fraction | None, b: Fraction | None) -> bool:
+        """``a`` is a bound and no worse than ``b`` (None: no bound)."""
+        return a is not None and (b is None or a <= b)
 
     while stack:
         lv, ix, nd, pat = stack.pop()
@@ -373,26 +374,27 @@ def certify_epsilon(
         blo, bhi = tree.exact(lv, ix)
         n_rig += 1
         leaf = tree.taylor.get(nd)
+        floats = None  # ev.bounds_np of this box, computed once if needed
         if leaf is not None:  # proposed second order: the kernel's bound, else first order if lower
             ub_q = second_order(blo, bhi, leaf)
             if ub_q is None or ub_q > T_q:
                 ub1 = first_order(blo, bhi, pat)
-                if lower_of(ub1, ub_q) is ub1 and ub1 is not None:
+                if better(ub1, ub_q):
                     ub_q = ub1
                     del tree.taylor[nd]
         else:
             ub_q = first_order(blo, bhi, pat)
             if (ub_q is None or ub_q > T_q) and tl is not None:
-                grad_rad = ev.bounds_np(flo, fhi)[3]
-                leaf = tl.estimate(flo, fhi, grad_rad)[1][0]
+                floats = ev.bounds_np(flo, fhi)
+                leaf = tl.estimate(flo, fhi, floats[3])[1][0]
                 ub2 = second_order(blo, bhi, leaf)
-                if ub2 is not None and lower_of(ub2, ub_q) is ub2:
+                if better(ub2, ub_q):
                     ub_q = ub2
                     tree.taylor[nd] = leaf  # type: ignore[assignment]
         if (ub_q is None or ub_q > T_q) and n_leaves < max_leaves and not budget_hit:
             lva = np.array(lv)
             if ub_q is not None:
-                _, _, trm, grad_rad = ev.bounds_np(flo, fhi)
+                _, _, trm, grad_rad = floats if floats is not None else ev.bounds_np(flo, fhi)
                 if nd in tree.taylor:
                     trm = grad_rad * (fhi - flo) / 2
                 score = np.where(np.isfinite(trm[0]), trm[0], 0.0)

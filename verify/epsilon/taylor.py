@@ -204,9 +204,8 @@ class TaylorLeaves:
         mid = (lo + hi) / 2
         rad = (hi - lo) / 2
         N = mid.shape[0]
-        _, _, g0, _ = ev.prog.eval_np(mid, np.zeros_like(mid))
-        t0 = ev.prog.eval_np(mid, None)[0] / ev.us_f
-        g0 = g0 / ev.us_f
+        t0, _, g0, _ = ev.prog.eval_np(mid, np.zeros_like(mid))  # value and gradient at the centre
+        t0, g0 = t0 / ev.us_f, g0 / ev.us_f
         rho = 0.5 * np.sum(np.where(np.isfinite(grad_rad), grad_rad, np.inf) * rad, axis=1)
         out = np.full(N, np.inf)
         nodes: list[dict[str, Any] | None] = [None] * N
