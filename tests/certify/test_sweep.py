@@ -15,9 +15,12 @@ from verify.cli import main
 
 
 def test_small_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # on a two-worker local cluster (one task per network): the networks and certificates are
+    # those of an in-process run (checked below for the first network)
+    pytest.importorskip("distributed")
     out = tmp_path / "sweep"
     args = ["sweep", "aircraft", "--widths", "3", "5", "--mse-steps", "80", "--minimax-steps", "80",
-            "--restarts", "1", "--gain", "lmi_k0.1", "--out", str(out), "--json"]
+            "--restarts", "1", "--gain", "lmi_k0.1", "--out", str(out), "--json", "--workers", "2"]
     assert main(args) == 0
     res = json.loads(capsys.readouterr().out)
     rows = res["rows"]
@@ -31,6 +34,18 @@ def test_small_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
         assert Path(r["network_file"]).is_file()
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "sweep.json").read_text())["rows"] == rows
+    # the same network and certificate in process
+    from verify.certify.pipeline import certify_model
+    from verify.model import load_model
+    from verify.network import load_network
+    from verify.training import train_for_sup
+
+    tn = train_for_sup(load_model("aircraft"), (3,), seed=0, mse_steps=80, minimax_steps=80, restarts=1)
+    net = load_network(rows[0]["network_file"])
+    assert all((a == b).all() for a, b in zip(net.weights, tn.network.weights))
+    assert all((a == b).all() for a, b in zip(net.biases, tn.network.biases))
+    again = certify_model("aircraft", gain_name="lmi_k0.1", network_path=rows[0]["network_file"])
+    assert json.dumps(again.certificate, indent=1, sort_keys=True) + "\n" == Path(rows[0]["certificate_file"]).read_text()
     # the report gains the sweep's figure and table
     rep = tmp_path / "report"
     cert = Path(__file__).resolve().parents[2] / "proofs" / "aircraft_tight.json"

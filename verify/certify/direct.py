@@ -38,6 +38,7 @@ from verify.certify.certificate import assemble, exact_str, round_decimal
 from verify.errors import InputError, Verdict
 from verify.certify.outcome import CertifyOutcome, kernel_check_verified
 from verify.gains import load_model_and_gain
+from verify.parallel import Engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -119,6 +120,7 @@ def certify_direct_model(
     config: str | None = None,
     gain_name: str | None = None,
     rel_tol: float = 1e-3,
+    engine: Engine | None = None,
 ) -> CertifyOutcome:
     """Certify the largest level directly on phi_u and write it as a ``method: "direct"`` certificate.
 
@@ -129,6 +131,8 @@ def certify_direct_model(
         direct method uses no workspace or network).
     rel_tol
         Target relative gap between the certified and the refuted level (:func:`verify.direct.direct_level`).
+    engine
+        Where the boxes are resolved (:mod:`verify.parallel`); the certificate is the same on any engine.
 
     Returns
     -------
@@ -151,7 +155,7 @@ def certify_direct_model(
                  f", gain {gain.name} ({gain.kind}), method direct (box tree on phi_u, no network)")
 
     t = time.perf_counter()
-    res = direct_level(model, gain, rel_tol=rel_tol)
+    res = direct_level(model, gain, rel_tol=rel_tol, engine=engine)
     timings["direct_level"] = time.perf_counter() - t
     kinds = list(res.leaf_kinds)
     summary: dict[str, Any] = {

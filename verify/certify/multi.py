@@ -31,6 +31,7 @@ from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcom
 from verify.epsilon.claim import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.errors import InputError, SolverError, Verdict
 from verify.numeric.exact import exact_str
+from verify.parallel import Engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -158,6 +159,7 @@ def certify_multi(
     progress: Callable[[str, float], None] | None = None,
     timings: dict[str, float] | None = None,
     lines: list[str] | None = None,
+    engine: Engine | None = None,
 ) -> CertifyOutcome:
     """:func:`verify.certify.pipeline.certify_model` for a model with m > 1 inputs (the module
     docstring); never raises on a failed proof, raises :class:`verify.errors.VerifyError` on bad
@@ -186,7 +188,7 @@ def certify_multi(
         name = r.view.input_name
         t = time.perf_counter()
         eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / (2 * len(runs)), 1e-3)}
-        r.eps = certify_epsilon(r.view, r.net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs,
+        r.eps = certify_epsilon(r.view, r.net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs, engine=engine,
                                 progress=None if progress is None else (
                                     lambda leaves, ub, lb, j=j: progress(
                                         f"epsilon ({runs[j].view.input_name})",
@@ -263,7 +265,7 @@ def certify_multi(
         trees = []
         try:
             for r in runs:
-                trees.append(build_inclusion_tree(r.problem, float(Fraction(level_str))))
+                trees.append(build_inclusion_tree(r.problem, float(Fraction(level_str)), engine=engine))
         except ProofError as exc:
             reason = str(exc)
             continue

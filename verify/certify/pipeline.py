@@ -25,6 +25,7 @@ from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, lev
 from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides
 from verify.errors import InputError, SolverError, Verdict
 from verify.gains import load_model_and_gain
+from verify.parallel import Engine
 
 logger = logging.getLogger(__name__)
 
@@ -45,11 +46,14 @@ def certify_model(
     epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,
+    engine: Engine | None = None,
 ) -> CertifyOutcome:
     """Run the pipeline; never raises on a failed proof (the status says so), raises
     :class:`verify.errors.VerifyError` on bad input. ``epsilon_rule`` is the leaf rule of the
     error-bound tree (:func:`verify.epsilon.certify_epsilon`'s ``rule``). A model with m > 1
-    inputs runs :func:`verify.certify.multi.certify_multi` (``network_path``: one file per input)."""
+    inputs runs :func:`verify.certify.multi.certify_multi` (``network_path``: one file per input).
+    ``engine`` runs the tree-shaped stages (:mod:`verify.parallel`; default in process): the
+    certificate is the same on any engine."""
     from verify.epsilon import certify_epsilon, search_error_counterexample
     from verify.level.inclusion import search_inclusion_counterexample
     from verify.level import LevelProblem, level_miqp, level_qp
@@ -67,7 +71,7 @@ def certify_model(
         paths = None if not network_path else ([network_path] if isinstance(network_path, str) else list(network_path))
         return certify_multi(model, gain, network_paths=paths, epsilon_target_ratio=epsilon_target_ratio,
                              epsilon_rule=epsilon_rule, time_limit=time_limit, progress=progress,
-                             timings=timings, lines=lines)
+                             timings=timings, lines=lines, engine=engine)
     if network_path is not None and not isinstance(network_path, str):
         if len(network_path) != 1:
             raise InputError(f"--network: expected one file (the model has one input), found {len(network_path)}")
@@ -85,7 +89,7 @@ def certify_model(
     # -- epsilon -------------------------------------------------------------------------------
     t = time.perf_counter()
     eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / 2, 1e-3)}
-    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs,
+    eps = certify_epsilon(model, net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs, engine=engine,
                           progress=None if progress is None else (
                               lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
     timings["epsilon"] = time.perf_counter() - t
@@ -148,7 +152,7 @@ def certify_model(
     for backoff in BACKOFFS:
         level_str = round_decimal(level_val * (1 - backoff), 12, up=False)
         try:
-            tree = build_inclusion_tree(problem, float(Fraction(level_str)))
+            tree = build_inclusion_tree(problem, float(Fraction(level_str)), engine=engine)
         except ProofError as exc:
             reason = str(exc)
             continue

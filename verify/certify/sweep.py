@@ -19,6 +19,8 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
+from verify.parallel import Engine, InProcess, Shared
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["SweepResult", "SweepRow", "run_sweep"]
@@ -154,6 +156,53 @@ class SweepResult:
         plt.close(fig)
 
 
+@dataclass
+class _SweepSetup:
+    model_name: str
+    config: str | None
+    gain_name: str | None
+    seed: int
+    train_options: dict[str, Any]
+
+
+@dataclass
+class _Trained:
+    """What one network of a sweep gives back from its task."""
+
+    network: Any
+    certificate: dict[str, Any]
+    status: str
+    sampled_max_error: float
+    train_seconds: float
+    certify_seconds: float
+    check_seconds: float
+
+
+def _sweep_one(S: _SweepSetup, hidden: tuple[int, ...]) -> _Trained:
+    """Train, certify and re-check one network of a sweep (a task: any process)."""
+    import tempfile
+
+    from verify.certify.pipeline import certify_model
+    from verify.check import check_certificate, load_exact
+    from verify.gains.presets import load_model_and_gain
+    from verify.network import save_network
+    from verify.training import train_for_sup
+
+    model, _ = load_model_and_gain(S.model_name, config=S.config, gain_name=S.gain_name)
+    tn = train_for_sup(model, hidden, seed=S.seed, **S.train_options)
+    with tempfile.TemporaryDirectory() as tmp:
+        net_path = Path(tmp) / "network.json"
+        save_network(tn.network, net_path)
+        t = time.perf_counter()
+        outcome = certify_model(S.model_name, config=S.config, gain_name=S.gain_name, network_path=str(net_path))
+        t_cert = time.perf_counter() - t
+    cert = outcome.certificate
+    t = time.perf_counter()
+    check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+    t_check = time.perf_counter() - t
+    return _Trained(tn.network, cert, outcome.status.value, tn.sampled_max_error, tn.seconds, t_cert, t_check)
+
+
 def run_sweep(
     model_name: str,
     widths: Sequence[int],
@@ -166,6 +215,7 @@ def run_sweep(
     reference: bool = True,
     out_dir: Path | None = None,
     progress: Callable[[str], None] | None = None,
+    engine: Engine | None = None,
 ) -> SweepResult:
     """Train and certify one network per (depth, width); see the module docstring.
 
@@ -185,6 +235,11 @@ def run_sweep(
         Folder for the networks, certificates, ``sweep.json`` and ``sweep.png`` (None: nothing written).
     progress
         Called with one line per stage.
+    engine
+        Where the networks are trained and certified, one task per network (:mod:`verify.parallel`;
+        default in process, one after the other). The networks and certificates are the same on
+        any engine; the workers read the model by its name or folder path (a shared file system
+        for a remote cluster).
 
     Returns
     -------
@@ -196,11 +251,10 @@ def run_sweep(
     from verify.certify.pipeline import certify_model
     from verify.errors import InputError
     from verify.gains.presets import load_model_and_gain
-    from verify.check import check_certificate, load_exact
     from verify.network import save_network
-    from verify.training import train_for_sup
 
     t0 = time.perf_counter()
+    eng = engine if engine is not None else InProcess()
     say = progress or (lambda line: None)
     model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
     if model.m > 1:
@@ -208,7 +262,7 @@ def run_sweep(
                          f"{model.m} inputs")
     ref_level: str | None = None
     if reference:
-        direct = certify_direct_model(model_name, config=config, gain_name=gain_name)
+        direct = certify_direct_model(model_name, config=config, gain_name=gain_name, engine=eng)
         ref_level = direct.certificate["level"] if direct.status.value == "verified" else None
         say(f"reference (direct route on phi_u): level {ref_level}")
     import tempfile
@@ -217,41 +271,38 @@ def run_sweep(
         out_dir.mkdir(parents=True, exist_ok=True)
     scratch = tempfile.TemporaryDirectory() if out_dir is None else None  # networks certify reads from a file
     work = out_dir if out_dir is not None else Path(scratch.name)  # type: ignore[union-attr]
+    shapes = [(int(width),) * int(depth) for depth in depths for width in widths]
+    opts = dict(train_options or {})
+    if not isinstance(eng, InProcess):
+        opts["jobs"] = 1  # a worker process trains alone (Dask's workers cannot start processes)
+    shared = Shared(_SweepSetup, model_name, config, gain_name, seed, opts)
+    results = eng.map(_sweep_one, shared, shapes, progress=None if progress is None else (
+        lambda done, total: say(f"{done} of {total} networks trained and certified")))
     rows: list[SweepRow] = []
-    for depth in depths:
-        for width in widths:
-            hidden = (int(width),) * int(depth)
-            shape = "-".join(map(str, hidden))
-            tn = train_for_sup(model, hidden, seed=seed, **(train_options or {}))
-            net_path = work / f"network_{shape}.json"
-            save_network(tn.network, net_path)
-            t = time.perf_counter()
-            outcome = certify_model(model_name, config=config, gain_name=gain_name, network_path=str(net_path))
-            t_cert = time.perf_counter() - t
-            cert = outcome.certificate
-            text = json.dumps(cert, sort_keys=True)
-            t = time.perf_counter()
-            check_certificate(load_exact(text))
-            t_check = time.perf_counter() - t
-            cert_path = None
-            if out_dir is not None:
-                cert_path = out_dir / f"certificate_{shape}.json"
-                write_certificate(cert, cert_path)
-            summ = cert.get("summary", {})
-            eps_c = summ.get("epsilon_certificate", {}) if isinstance(summ.get("epsilon_certificate"), dict) else {}
-            level = str(cert["level"])
-            ratio = float(Fraction(level) / Fraction(ref_level)) if ref_level is not None else None
-            rows.append(SweepRow(
-                hidden=hidden, sampled_max_error=tn.sampled_max_error, epsilon=str(cert["epsilon"]),
-                epsilon_ratio=float(eps_c.get("ratio", float("nan"))),
-                leaves=int(eps_c.get("leaves", 0)), level=level, level_ratio=ratio,
-                status=outcome.status.value, regions=summ.get("regions"), train_seconds=tn.seconds,
-                certify_seconds=t_cert, check_seconds=t_check,
-                network_file=str(net_path) if out_dir is not None else None,
-                certificate_file=str(cert_path) if cert_path is not None else None,
-            ))
-            say(f"network {shape}: sampled max error {tn.sampled_max_error:.4g}, epsilon {cert['epsilon']}, "
-                f"level {level}" + (f" ({ratio:.4f} of the reference)" if ratio is not None else "") + f", {outcome.status.value}")
+    for hidden, r in zip(shapes, results):
+        shape = "-".join(map(str, hidden))
+        net_path = work / f"network_{shape}.json"
+        save_network(r.network, net_path)
+        cert = r.certificate
+        cert_path = None
+        if out_dir is not None:
+            cert_path = out_dir / f"certificate_{shape}.json"
+            write_certificate(cert, cert_path)
+        summ = cert.get("summary", {})
+        eps_c = summ.get("epsilon_certificate", {}) if isinstance(summ.get("epsilon_certificate"), dict) else {}
+        level = str(cert["level"])
+        ratio = float(Fraction(level) / Fraction(ref_level)) if ref_level is not None else None
+        rows.append(SweepRow(
+            hidden=hidden, sampled_max_error=r.sampled_max_error, epsilon=str(cert["epsilon"]),
+            epsilon_ratio=float(eps_c.get("ratio", float("nan"))),
+            leaves=int(eps_c.get("leaves", 0)), level=level, level_ratio=ratio,
+            status=r.status, regions=summ.get("regions"), train_seconds=r.train_seconds,
+            certify_seconds=r.certify_seconds, check_seconds=r.check_seconds,
+            network_file=str(net_path) if out_dir is not None else None,
+            certificate_file=str(cert_path) if cert_path is not None else None,
+        ))
+        say(f"network {shape}: sampled max error {r.sampled_max_error:.4g}, epsilon {cert['epsilon']}, "
+            f"level {level}" + (f" ({ratio:.4f} of the reference)" if ratio is not None else "") + f", {r.status}")
     if scratch is not None:
         scratch.cleanup()
     res = SweepResult(model.name, model.config, gain.name, ref_level, tuple(rows), time.perf_counter() - t0)

@@ -27,10 +27,12 @@ __all__ = [
     "Parser",
     "Progress",
     "add_allow_pickle",
+    "add_parallel_options",
     "command",
     "emit_json",
     "int_in",
     "json_default",
+    "parallel_engine",
 ]
 
 #: Success (a verified certificate, a valid check, a claim that holds, a simulation within bounds).
@@ -72,6 +74,25 @@ def add_allow_pickle(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-pickle", action="store_true",
                         help="admit a torch file holding a pickled module (loading it runs code from the file: "
                              "trusted files only)")
+
+
+def add_parallel_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--workers N`` and ``--scheduler ADDRESS`` (the engine of the tree-shaped stages,
+    :mod:`verify.parallel`) to ``parser``; :func:`parallel_engine` opens what they ask for."""
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int_in(1, 1024), default=None, metavar="N",
+                   help="run the tree-shaped stages on a local Dask cluster of N worker processes (started and "
+                        "stopped by the command; needs flatcert[distributed]); the output is the same as without")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run them on the running Dask scheduler at ADDRESS (tcp://host:8786), whose workers have "
+                        "this package installed; unreachable: exit 2 before any work")
+
+
+def parallel_engine(args: argparse.Namespace) -> Any:
+    """The engine context manager for ``--workers`` / ``--scheduler`` (in process without either)."""
+    from verify.parallel import open_engine
+
+    return open_engine(getattr(args, "workers", None), getattr(args, "scheduler", None))
 
 
 _F = TypeVar("_F", bound=Callable[..., Any])

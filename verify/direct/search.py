@@ -28,13 +28,12 @@ from fractions import Fraction
 from typing import TYPE_CHECKING
 
 import numpy as np
-from flint import arb
-
 from verify.direct.enclosure import DirectProblem, lower_below
 from verify.direct.fixed import DIRECT_MAX_BOXES, branch_and_bound, split_dimension
 from verify.direct.raycast import RAY_DIRECTIONS, ray_cast_limit, refuting_point
 from verify.direct.results import Counterexample, DirectCheck, DirectResult, RayCastResult
 from verify.errors import InputError, Verdict
+from verify.parallel import Engine, InProcess, Shared
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -50,77 +49,124 @@ class _Node:
     lo: np.ndarray
     hi: np.ndarray
     depth: np.ndarray
-    L: arb
+    L: float  # a rigorous lower bound of z'Pz on the box (a double below the exact arb bound)
     z0: np.ndarray
     split: int = -1
     kind: str = "outside"
     children: tuple[int, int] | None = None
 
 
+#: Boxes resolved per round of the best-first search: the round's boxes are evaluated independently
+#: (on any engine) and merged in the order they left the heap, so the tree does not depend on the
+#: engine. Fixed, not a function of the workers: it is part of what the search computes.
+DIRECT_BATCH = 1024
+#: Estimated seconds of one box (enclosure, probes, two child bounds): sizes work units only.
+_BOX_COST = 7e-4
+
+
+def _qmin(D: DirectProblem, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
+    L, z0 = D.qmin(lo, hi)
+    return lower_below(L), z0
+
+
+def _direct_problem(model: FlatModel, gain: Gain) -> DirectProblem:
+    return DirectProblem(model, gain)
+
+
+def _resolve(D: DirectProblem, item: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]
+             ) -> tuple[str, Counterexample | None, int, list[tuple[float, np.ndarray]]]:
+    """One box of a round: ``inside``, or its best counterexample below the round's refuted level
+    ``c_ref``, its split dimension and its children's bounds (``k = -1``: cannot be split)."""
+    lo, hi, z0, depth, c_ref, root_w = item
+    enc, pm, mags = D.box_enclosure(lo, hi)
+    if enc is not None and D.inside(enc):
+        return "inside", None, -1, []
+    best: Counterexample | None = None
+    mid = 0.5 * (lo + hi)
+    for p, pre in ((mid, pm), (z0, None)):
+        if pre is not None and not D.outside(pre):
+            continue
+        if pre is None and not D.violated_float(p[None, :])[0]:
+            continue
+        q = D.q_exact(p)
+        if q < Fraction(c_ref):
+            c2 = D.counterexample(p)
+            if c2 is not None and c2.q < c_ref:
+                best, c_ref = c2, c2.q
+    k = split_dimension(lo, hi, root_w, mags, D.P, D.u_bar, c_ref, depth, max_depth=D.max_depth)
+    if k < 0:
+        return "open", best, -1, []
+    hi_l = hi.copy()
+    hi_l[k] = mid[k]
+    lo_r = lo.copy()
+    lo_r[k] = mid[k]
+    return "split", best, k, [_qmin(D, lo, hi_l), _qmin(D, lo_r, hi)]
+
+
 def _best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
-                progress: Callable[[float], None] | None) -> tuple[float, Counterexample, int, list[_Node], np.ndarray, np.ndarray]:
+                progress: Callable[[float], None] | None, engine: Engine, shared: Shared[DirectProblem],
+                ) -> tuple[float, Counterexample, int, list[_Node], np.ndarray, np.ndarray]:
     c_ref = cx.q
     rlo, rhi = D.root_box(c_ref)
     root_w = rhi - rlo
-    L0, z00 = D.qmin(rlo, rhi)
+    L0, z00 = _qmin(D, rlo, rhi)
     nodes = [_Node(rlo, rhi, np.zeros(D.n, dtype=int), L0, z00)]
-    heap: list[tuple[float, int]] = [(float(L0), 0)]
+    heap: list[tuple[float, int]] = [(L0, 0)]
     boxes = 0
     stop_reason = "gap"
+    last_report = 0
     while heap:
-        if lower_below(nodes[heap[0][1]].L) >= c_ref * (1.0 - rel_tol):
+        # the round: the boxes with the smallest bounds below the target, within the budget
+        batch: list[int] = []
+        while heap and len(batch) < DIRECT_BATCH and boxes + len(batch) < max_boxes:
+            if heap[0][0] >= c_ref * (1.0 - rel_tol):
+                break
+            batch.append(heapq.heappop(heap)[1])
+        if not batch:
+            if heap and heap[0][0] < c_ref * (1.0 - rel_tol):
+                stop_reason = "budget"
             break
-        if boxes >= max_boxes:
-            stop_reason = "budget"
-            break
-        _, idx = heapq.heappop(heap)
-        node = nodes[idx]
-        boxes += 1
-        lo, hi = node.lo, node.hi
-        enc, pm, mags = D.box_enclosure(lo, hi)
-        if enc is not None and D.inside(enc):
-            node.kind = "inside"
+        items = [(nodes[i].lo, nodes[i].hi, nodes[i].z0, nodes[i].depth, c_ref, root_w) for i in batch]
+        results = engine.map(_resolve, shared, items, cost=_BOX_COST)
+        for pos, (idx, (kind, c2, k, kids)) in enumerate(zip(batch, results)):
+            node = nodes[idx]
+            if c2 is not None and c2.q < c_ref:
+                cx, c_ref = c2, c2.q
+                logger.debug("direct: counterexample at level %.10g", c_ref)
+            if kind == "open":
+                # cannot split: this box caps the certified level at its bound; keep it and the
+                # rest of the round open
+                stop_reason = "depth"
+                for i in batch[pos:]:
+                    heapq.heappush(heap, (nodes[i].L, i))
+                break
+            boxes += 1
+            if kind == "inside":
+                node.kind = "inside"
+                continue
+            m = 0.5 * (node.lo[k] + node.hi[k])
+            d2 = node.depth.copy()
+            d2[k] += 1
+            hi_l = node.hi.copy()
+            hi_l[k] = m
+            lo_r = node.lo.copy()
+            lo_r[k] = m
+            node.split = k
+            ids = []
+            for (clo, chi), (Lc, zc) in zip(((node.lo, hi_l), (lo_r, node.hi)), kids):
+                # the child's own bound (not max with the parent's): a replay recomputes exactly this one
+                nodes.append(_Node(clo, chi, d2, Lc, zc))
+                ids.append(len(nodes) - 1)
+                heapq.heappush(heap, (Lc, ids[-1]))
+            node.children = (ids[0], ids[1])
+        else:
+            if progress is not None and heap and boxes - last_report >= 1000:
+                last_report = boxes
+                progress(min(1.0, heap[0][0] / c_ref))
             continue
-        mid = 0.5 * (lo + hi)
-        for p, pre in ((mid, pm), (node.z0, None)):
-            if pre is not None and not D.outside(pre):
-                continue
-            if pre is None and not D.violated_float(p[None, :])[0]:
-                continue
-            q = D.q_exact(p)
-            if q < Fraction(c_ref):
-                c2 = D.counterexample(p)
-                if c2 is not None and c2.q < c_ref:
-                    cx, c_ref = c2, c2.q
-                    logger.debug("direct: counterexample at level %.10g", c_ref)
-        k = split_dimension(lo, hi, root_w, mags, D.P, D.u_bar, c_ref, node.depth,
-                            max_depth=D.max_depth)
-        if k < 0:
-            # cannot split: this box caps the certified level at its bound; keep it open
-            stop_reason = "depth"
-            heapq.heappush(heap, (float(node.L), idx))
-            break
-        m = mid[k]
-        d2 = node.depth.copy()
-        d2[k] += 1
-        hi_l = hi.copy()
-        hi_l[k] = m
-        lo_r = lo.copy()
-        lo_r[k] = m
-        node.split = k
-        ids = []
-        for clo, chi in ((lo, hi_l), (lo_r, hi)):
-            # the child's own bound (not max with the parent's): a replay recomputes exactly this one
-            Lc, zc = D.qmin(clo, chi)
-            nodes.append(_Node(clo, chi, d2, Lc, zc))
-            ids.append(len(nodes) - 1)
-            heapq.heappush(heap, (float(Lc), ids[-1]))
-        node.children = (ids[0], ids[1])
-        if progress is not None and boxes % 1000 == 0:
-            progress(min(1.0, float(nodes[heap[0][1]].L) / c_ref))
+        break
     # every open leaf has L >= Lmin; certify strictly below it
-    Lmin_arb = min((nodes[i].L for _, i in heap), default=arb(c_ref))
-    cert = lower_below(Lmin_arb)
+    cert = min((L for L, _ in heap), default=c_ref)
     cert = min(cert, math.nextafter(c_ref, -math.inf))
     logger.debug("direct best-first: stopped on %s after %d boxes", stop_reason, boxes)
     return cert, cx, boxes, nodes, rlo, rhi
@@ -153,6 +199,7 @@ def direct_level(
     seed: int = 0,
     ray: RayCastResult | None = None,
     progress: Callable[[float], None] | None = None,
+    engine: Engine | None = None,
 ) -> DirectResult:
     """The largest level certified directly on phi_u, with a refuted level within ``rel_tol`` above.
 
@@ -174,6 +221,9 @@ def direct_level(
         A precomputed ray-casting result.
     progress
         Called with a fraction in [0, 1] now and then.
+    engine
+        Where the boxes of each best-first round are resolved (:mod:`verify.parallel`; default in
+        process); the result is the same on any engine.
 
     Returns
     -------
@@ -190,7 +240,9 @@ def direct_level(
     if ray is None:
         ray = ray_cast_limit(model, gain, directions=directions, seed=seed)
     cx = refuting_point(D, ray)
-    cert, cx, boxes, tree, kinds, rlo, rhi = _METHODS[method](D, cx, rel_tol, max_boxes, progress)
+    eng = engine if engine is not None else InProcess()
+    shared = Shared.of(D, _direct_problem, model, gain)
+    cert, cx, boxes, tree, kinds, rlo, rhi = _METHODS[method](D, cx, rel_tol, max_boxes, progress, eng, shared)
     if cert <= 0.0:  # nothing certified (budget too small): no tree
         cert, tree, kinds = 0.0, [], []
     gap = (cx.q - cert) / cx.q
@@ -204,15 +256,15 @@ def direct_level(
 
 
 def _run_best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
-                    progress: Callable[[float], None] | None
+                    progress: Callable[[float], None] | None, engine: Engine, shared: Shared[DirectProblem],
                     ) -> tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]:
-    cert, cx, boxes, nodes, rlo, rhi = _best_first(D, cx, rel_tol, max_boxes, progress)
+    cert, cx, boxes, nodes, rlo, rhi = _best_first(D, cx, rel_tol, max_boxes, progress, engine, shared)
     tree, kinds = _serialise(nodes)
     return cert, cx, boxes, tree, kinds, rlo, rhi
 
 
 def _run_bisection(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
-                   progress: Callable[[float], None] | None
+                   progress: Callable[[float], None] | None, engine: Engine, shared: Shared[DirectProblem],
                    ) -> tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]:
     lo, hi = 0.0, cx.q
     best: DirectCheck | None = None

@@ -53,6 +53,7 @@ from verify.epsilon.taylor import TaylorLeaves
 from verify.epsilon.witness import Witness
 from verify.errors import DomainError, InputError
 from verify.network.core import ReluNetwork
+from verify.parallel import Engine, InProcess, Shared
 from verify.numeric.exact import exact_str
 from verify.numeric.rounding import float_down, float_up
 from verify.numeric.tolerances import (
@@ -115,6 +116,23 @@ class _Tree:
             hi.append(a + w * fmpq(int(j) + 1, den))
         return lo, hi
 
+    def graft(self, node: int, entries: Sequence[Any]) -> None:
+        """Replace the leaf ``node`` by a subtree given in pre-order (split dimensions, ``-1`` for a
+        first-order leaf, a second-order leaf's object)."""
+        stack = [node]
+        for e in entries:
+            n = stack.pop()
+            if isinstance(e, dict):
+                self.taylor[n] = e
+            elif e == -1:
+                self.taylor.pop(n, None)
+            else:
+                a, b = self.split(n, int(e))
+                stack.append(b)
+                stack.append(a)
+        if stack:
+            raise AssertionError("graft: the subtree does not tile its box")
+
     def preorder(self) -> list[int | dict[str, Any]]:
         out: list[int | dict[str, Any]] = []
         stack = [0]
@@ -139,6 +157,146 @@ def _children(lev: np.ndarray, idx: np.ndarray, dims: np.ndarray) -> tuple[np.nd
     return lev2, idx_lo, lev2.copy(), idx_hi
 
 
+class _Context:
+    """What a worker needs for the boxes of one error-bound search (built once per process)."""
+
+    def __init__(self, model: FlatModel, net: ReluNetwork, lo: list[Fraction], hi: list[Fraction],
+                 clarke_tol: float, stable_tol: float, rule: str, steer_margin: float, max_level: int) -> None:
+        self.ev = BoxEvaluator(model, net, clarke_tol=clarke_tol)
+        self.tl = TaylorLeaves(self.ev, error_bound_claim(model, net, "0", [-1]), stable_tol=stable_tol) if rule == "second" else None
+        self.geom = _Tree(lo, hi)
+        self.steer_margin = steer_margin
+        self.max_level = max_level
+
+
+#: Estimated seconds to steer one box (float bounds; more with second-order proposals), and to
+#: evaluate one leaf rigorously: sizes the work units of a parallel engine, never the answer.
+_STEER_COST = 2e-4
+_LEAF_COST = 3e-3
+
+
+def _steer(ctx: _Context, item: tuple[np.ndarray, np.ndarray, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, Any]]:
+    """Float bounds of boxes ``(flo, fhi)``: first order; where that is above ``T``, second order if
+    it is lower (then a proposed second-order leaf, returned by row, and its remainder's terms as
+    the split scores)."""
+    flo, fhi, T = item
+    ev, tl, steer_margin = ctx.ev, ctx.tl, ctx.steer_margin
+    bnd, gmid, terms, grad_rad = ev.bounds_np(flo, fhi)
+    bnd = np.where(np.isnan(bnd), np.inf, bnd)
+    proposals: dict[int, Any] = {}
+    if tl is not None:
+        o = np.flatnonzero(bnd * (1.0 + steer_margin) > T)
+        if o.size:
+            b2, leaves2 = tl.estimate(flo[o], fhi[o], grad_rad[o], limit=T / (1.0 + steer_margin))
+            better = np.flatnonzero((b2 < bnd[o]) & np.array([lf is not None for lf in leaves2], dtype=bool))
+            for k in better:
+                proposals[int(o[k])] = leaves2[k]
+            ob = o[better]
+            bnd[ob] = b2[better]
+            terms[ob] = np.where(np.isfinite(grad_rad[ob]), grad_rad[ob], 0.0) * (fhi[ob] - flo[ob]) / 2
+    return bnd, gmid, terms, proposals
+
+
+class _LeafResult:
+    """A leaf of the steering phase after the rigorous pass: its subtree (pre-order: a split
+    dimension, ``-1`` for a first-order leaf, a second-order leaf's object), the splits it took,
+    its largest rigorous bound (first in pre-order) and where, or ``None`` where the enclosure
+    stays undefined."""
+
+    __slots__ = ("entries", "splits", "bound", "where", "undefined", "refused")
+
+    def __init__(self) -> None:
+        self.entries: list[Any] = []
+        self.splits = 0
+        self.bound: Fraction | None = None
+        self.where: tuple[list[int], list[int]] | None = None
+        self.undefined: tuple[list[int], list[int]] | None = None
+        self.refused = False  # a split was wanted and refused for lack of room
+
+
+def _rigorous(ctx: _Context, item: tuple[list[int], list[int], Any, bytes | None, Fraction, int]) -> _LeafResult:
+    """The rigorous bound of one leaf (first order with ``arb``, or the kernel's second-order rule),
+    splitting it depth first, at most ``room`` times, where the float steering was short."""
+    lv0, ix0, leaf0, pat0, T_q, room = item
+    ev, tl, geom, max_level = ctx.ev, ctx.tl, ctx.geom, ctx.max_level
+    out = _LeafResult()
+
+    def first_order(blo: list[fmpq], bhi: list[fmpq], pat: bytes) -> Fraction | None:
+        try:
+            return arb_exact(ev.leaf_bound_arb(blo, bhi, pat).upper())
+        except EnclosureUndefined:
+            return None
+
+    def second_order(blo: list[fmpq], bhi: list[fmpq], leaf: dict[str, Any] | None) -> Fraction | None:
+        if tl is None or leaf is None:
+            return None
+        try:
+            return tl.rigorous(blo, bhi, leaf)
+        except EnclosureUndefined:
+            return None
+
+    def better(a: Fraction | None, b: Fraction | None) -> bool:
+        """``a`` is a bound and no worse than ``b`` (None: no bound)."""
+        return a is not None and (b is None or a <= b)
+
+    stack: list[tuple[list[int], list[int], Any, bytes | None]] = [(lv0, ix0, leaf0, pat0)]
+    while stack:
+        lv, ix, leaf, pat = stack.pop()
+        flo, fhi = geom.floats(np.array([lv]), np.array([ix]))
+        if pat is None:
+            pat = ev.clarke_patterns(flo, fhi)[0].tobytes()
+        blo, bhi = geom.exact(lv, ix)
+        floats = None  # ev.bounds_np of this box, computed once if needed
+        if leaf is not None:  # proposed second order: the kernel's bound, else first order if lower
+            ub_q = second_order(blo, bhi, leaf)
+            if ub_q is None or ub_q > T_q:
+                ub1 = first_order(blo, bhi, pat)
+                if better(ub1, ub_q):
+                    ub_q = ub1
+                    leaf = None
+        else:
+            ub_q = first_order(blo, bhi, pat)
+            if (ub_q is None or ub_q > T_q) and tl is not None:
+                floats = ev.bounds_np(flo, fhi)
+                cand = tl.estimate(flo, fhi, floats[3])[1][0]
+                ub2 = second_order(blo, bhi, cand)
+                if better(ub2, ub_q):
+                    ub_q = ub2
+                    leaf = cand
+        if ub_q is None or ub_q > T_q:
+            lva = np.array(lv)
+            if ub_q is not None:
+                _, _, trm, grad_rad = floats if floats is not None else ev.bounds_np(flo, fhi)
+                if leaf is not None:
+                    trm = grad_rad * (fhi - flo) / 2
+                score = np.where(np.isfinite(trm[0]), trm[0], 0.0)
+            else:
+                score = -lva.astype(float)  # the coarsest side
+            score = np.where(lva >= max_level, -np.inf, score)
+            if np.isfinite(score.max()):
+                if out.splits < room:
+                    i = int(np.argmax(score))
+                    out.entries.append(i)
+                    out.splits += 1
+                    lv2 = list(lv)
+                    lv2[i] += 1
+                    ixa = list(ix)
+                    ixa[i] *= 2
+                    ixb = list(ixa)
+                    ixb[i] += 1
+                    stack.append((lv2, ixb, None, None))
+                    stack.append((lv2, ixa, None, None))
+                    continue
+                out.refused = True
+        if ub_q is None:
+            out.undefined = (list(lv), list(ix))
+            return out
+        out.entries.append(leaf if leaf is not None else -1)
+        if out.bound is None or ub_q > out.bound:
+            out.bound, out.where = ub_q, (list(lv), list(ix))
+    return out
+
+
 def certify_epsilon(
     model: FlatModel,
     net: ReluNetwork,
@@ -157,6 +315,7 @@ def certify_epsilon(
     clarke_tol: float = EPSILON_CLARKE_STABLE_TOL,
     max_level: int = EPSILON_MAX_LEVEL,
     rule: Literal["first", "second"] = "second",
+    engine: Engine | None = None,
 ) -> EpsilonResult:
     r"""A certified upper bound of :math:`\sup_{Z_w} |\varphi_u/u_s - N|` as a kernel box tree.
 
@@ -200,6 +359,9 @@ def certify_epsilon(
         ``"second"`` (default): each leaf is first order (:mod:`verify.epsilon.enclosure`) where
         that suffices, else second order (:mod:`verify.epsilon.taylor`), else the box is split;
         ``"first"``: first-order leaves only (the rule of certificates before 2026-12).
+    engine
+        Where the boxes are evaluated (:mod:`verify.parallel`; default in process). The tree,
+        the epsilon and every other output are the same on any engine.
 
     Returns
     -------
@@ -230,8 +392,11 @@ def certify_epsilon(
         raise InputError(f"rule: expected 'first' or 'second', found {rule!r}")
     lo, hi = resolve_box(model, lower, upper)
     check_defined(model, lo, hi)
-    ev = BoxEvaluator(model, net, clarke_tol=clarke_tol)
-    tl = TaylorLeaves(ev, error_bound_claim(model, net, "0", [-1]), stable_tol=clarke_tol) if rule == "second" else None
+    eng = engine if engine is not None else InProcess()
+    recipe = (model, net, lo, hi, clarke_tol, clarke_tol, rule, steer_margin, max_level)
+    ctx = _Context(*recipe)
+    shared = Shared.of(ctx, _Context, *recipe)
+    ev, tl = ctx.ev, ctx.tl
     d = ev.d
     rng = np.random.default_rng(seed)
     wit = Witness(model, net, ev, lo, hi)
@@ -253,23 +418,19 @@ def certify_epsilon(
     budget_hit = False
 
     def evaluate(lev_: np.ndarray, idx_: np.ndarray, node_: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Float bounds of boxes: first order; where that is above ``T``, second order if it is
-        lower (the node is then a proposed second-order leaf, and the split scores are its
-        remainder's terms)."""
+        """Float bounds of boxes (:func:`_steer`, in pieces on the engine); the proposed
+        second-order leaves are recorded on the tree."""
         flo, fhi = tree.floats(lev_, idx_)
-        bnd, gmid, terms, grad_rad = ev.bounds_np(flo, fhi)
-        bnd = np.where(np.isnan(bnd), np.inf, bnd)
-        if tl is not None:
-            o = np.flatnonzero(bnd * (1.0 + steer_margin) > T)
-            if o.size:
-                b2, leaves2 = tl.estimate(flo[o], fhi[o], grad_rad[o], limit=T / (1.0 + steer_margin))
-                better = np.flatnonzero((b2 < bnd[o]) & np.array([lf is not None for lf in leaves2], dtype=bool))
-                for k in better:
-                    tree.taylor[int(node_[o[k]])] = leaves2[k]  # type: ignore[assignment]
-                ob = o[better]
-                bnd[ob] = b2[better]
-                terms[ob] = np.where(np.isfinite(grad_rad[ob]), grad_rad[ob], 0.0) * (fhi[ob] - flo[ob]) / 2
-        return bnd, gmid, terms
+        parts = eng.pieces(flo.shape[0], _STEER_COST)
+        res = eng.map(_steer, shared, [(flo[p:q], fhi[p:q], T) for p, q in parts],
+                      cost=_STEER_COST * flo.shape[0] / len(parts))
+        for (p, _), (_, _, _, proposals) in zip(parts, res):
+            for k, leaf in proposals.items():
+                tree.taylor[int(node_[p + k])] = leaf
+        if len(res) == 1:
+            return res[0][0], res[0][1], res[0][2]
+        return (np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res]),
+                np.concatenate([r[2] for r in res]))
 
     bound, gmid, terms = evaluate(lev, idx, node, threshold())
     n_float += 1
@@ -345,83 +506,29 @@ def certify_epsilon(
     T_q = Fraction(threshold())
     worst: tuple[Fraction, list[fmpq], list[fmpq]] | None = None
     n_rig = 0
-    stack: list[tuple[list[int], list[int], int, bytes | None]] = [
-        (all_lev[k].tolist(), all_idx[k].tolist(), int(all_node[k]), patterns[k].tobytes()) for k in range(all_node.size)
-    ]
-    def first_order(blo: list[fmpq], bhi: list[fmpq], pat: bytes) -> Fraction | None:
-        try:
-            return arb_exact(ev.leaf_bound_arb(blo, bhi, pat).upper())
-        except EnclosureUndefined:
-            return None
-
-    def second_order(blo: list[fmpq], bhi: list[fmpq], leaf: dict[str, Any] | None) -> Fraction | None:
-        if tl is None or leaf is None:
-            return None
-        try:
-            return tl.rigorous(blo, bhi, leaf)
-        except EnclosureUndefined:
-            return None
-
-    def better(a: Fraction | None, b: Fraction | None) -> bool:
-        """``a`` is a bound and no worse than ``b`` (None: no bound)."""
-        return a is not None and (b is None or a <= b)
-
-    while stack:
-        lv, ix, nd, pat = stack.pop()
-        flo, fhi = tree.floats(np.array([lv]), np.array([ix]))
-        if pat is None:
-            pat = ev.clarke_patterns(flo, fhi)[0].tobytes()
-        blo, bhi = tree.exact(lv, ix)
-        n_rig += 1
-        leaf = tree.taylor.get(nd)
-        floats = None  # ev.bounds_np of this box, computed once if needed
-        if leaf is not None:  # proposed second order: the kernel's bound, else first order if lower
-            ub_q = second_order(blo, bhi, leaf)
-            if ub_q is None or ub_q > T_q:
-                ub1 = first_order(blo, bhi, pat)
-                if better(ub1, ub_q):
-                    ub_q = ub1
-                    del tree.taylor[nd]
-        else:
-            ub_q = first_order(blo, bhi, pat)
-            if (ub_q is None or ub_q > T_q) and tl is not None:
-                floats = ev.bounds_np(flo, fhi)
-                leaf = tl.estimate(flo, fhi, floats[3])[1][0]
-                ub2 = second_order(blo, bhi, leaf)
-                if better(ub2, ub_q):
-                    ub_q = ub2
-                    tree.taylor[nd] = leaf  # type: ignore[assignment]
-        if (ub_q is None or ub_q > T_q) and n_leaves < max_leaves and not budget_hit:
-            lva = np.array(lv)
-            if ub_q is not None:
-                _, _, trm, grad_rad = floats if floats is not None else ev.bounds_np(flo, fhi)
-                if nd in tree.taylor:
-                    trm = grad_rad * (fhi - flo) / 2
-                score = np.where(np.isfinite(trm[0]), trm[0], 0.0)
-            else:
-                score = -lva.astype(float)  # the coarsest side
-            score = np.where(lva >= max_level, -np.inf, score)
-            if np.isfinite(score.max()):
-                i = int(np.argmax(score))
-                ka, kb = tree.split(nd, i)
-                n_leaves += 1
-                lv2 = list(lv)
-                lv2[i] += 1
-                ixa = list(ix)
-                ixa[i] *= 2
-                ixb = list(ixa)
-                ixb[i] += 1
-                stack.append((lv2, ixb, kb, None))
-                stack.append((lv2, ixa, ka, None))
-                continue
-        if ub_q is None:
+    # in the pop order of a stack of the leaves: the worst first
+    room0 = 0 if budget_hit else max(0, max_leaves - n_leaves)
+    items = [(all_lev[k].tolist(), all_idx[k].tolist(), tree.taylor.get(int(all_node[k])), patterns[k].tobytes(), T_q, room0)
+             for k in range(all_node.size - 1, -1, -1)]
+    nodes = all_node[::-1]
+    results = eng.map(_rigorous, shared, items, cost=_LEAF_COST)
+    for k, (item, r) in enumerate(zip(items, results)):
+        room = 0 if budget_hit else max(0, max_leaves - n_leaves)
+        if r.splits > room:  # the leaves before this one used the room this one was given
+            r = _rigorous(ctx, item[:5] + (room,))
+        if r.undefined is not None:
+            blo, bhi = tree.exact(*r.undefined)
             mid = [float((p + q) / 2) for p, q in zip(blo, bhi)]
             raise DomainError(
                 f"{model.source}: phi_u: its enclosure may be undefined on the box around "
                 f"({', '.join(f'{n}={v:.9g}' for n, v in zip(model.network_inputs, mid))}) even after bisection"
             )
-        if worst is None or ub_q > worst[0]:
-            worst = (ub_q, blo, bhi)
+        tree.graft(int(nodes[k]), r.entries)
+        n_leaves += r.splits
+        n_rig += 1 + 2 * r.splits
+        assert r.bound is not None and r.where is not None
+        if worst is None or r.bound > worst[0]:
+            worst = (r.bound, *tree.exact(*r.where))
     assert worst is not None
     U = worst[0]
     eps_str = round_decimal(U * Fraction(1 + margin), digits, up=True)

@@ -32,6 +32,8 @@ import numpy as np
 
 from verify.errors import SolverError
 from verify.level.problem import LevelProblem
+from verify.parallel import HOLE, Engine, InProcess, Shared
+from verify.parallel.engine import is_hole as _is_hole
 
 log = logging.getLogger(__name__)
 
@@ -120,66 +122,64 @@ def _certify_piece(M: np.ndarray, m: np.ndarray, problem: LevelProblem, level: f
     return "tight", y, b, res.x
 
 
-def build_inclusion_tree(
-    problem: LevelProblem,
-    level: float,
-    *,
-    max_nodes: int = 200000,
-    progress: Callable[[float], None] | None = None,
-) -> InclusionTree:
-    """Build the pre-order activation tree proving ``E(P, level)`` avoids every violating piece
-    inside the workspace box (the workspace faces are checked in closed form by the kernel).
+class _Setup:
+    """The data every node of one inclusion tree needs (built once per process)."""
 
-    Raises :class:`ProofError` with the offending point if some piece has ``min z'Pz < level``.
-    """
-    net, T, n = problem.network, problem.T, problem.n
-    Pinv = np.linalg.inv(problem.P)
-    widths = list(net.hidden_sizes)
-    total = sum(widths)
-    box_M = []
-    box_m = []
-    for i in range(net.n_inputs):
-        box_M += [T[i], -T[i]]
-        box_m += [problem.upper[i], -problem.lower[i]]
-    box_M_arr, box_m_arr = np.array(box_M), np.array(box_m)
+    def __init__(self, problem: LevelProblem, level: float) -> None:
+        self.problem, self.level = problem, level
+        net, T = problem.network, problem.T
+        self.n = problem.n
+        self.Pinv = np.linalg.inv(problem.P)
+        self.widths = list(net.hidden_sizes)
+        self.total = sum(self.widths)
+        box_M = []
+        box_m = []
+        for i in range(net.n_inputs):
+            box_M += [T[i], -T[i]]
+            box_m += [problem.upper[i], -problem.lower[i]]
+        self.box_M, self.box_m = np.array(box_M), np.array(box_m)
+
+
+_Node = tuple[list[np.ndarray], list[float], dict[tuple[int, int], bool]]
+
+
+def _explore(S: _Setup, item: tuple[_Node, float]) -> tuple[list[Any], list[tuple[_Node, float]]]:
+    """Pre-order nodes of the subtree at a node (rows, rhs, fixed), at most ``budget`` of them; the
+    subtrees left unexplored come back as holes (:meth:`verify.parallel.Engine.explore`). A piece
+    that cannot be closed ends with a ``{"error": ...}`` entry (raised by the caller, first in
+    pre-order)."""
+    root, budget = item
+    problem, level, Pinv, n, widths = S.problem, S.level, S.Pinv, S.n, S.widths
     beta = problem.bound
-    nodes: list[dict[str, Any]] = []
-    leaves = full = qps = 0
-    # explicit stack of (path rows, path rhs, fixed) in pre-order
-    stack: list[tuple[list[np.ndarray], list[float], dict[tuple[int, int], bool]]] = [([], [], {})]
+    out: list[Any] = []
+    stack: list[_Node] = [root]
     while stack:
-        if len(nodes) >= max_nodes:
-            raise SolverError(f"inclusion proof: more than {max_nodes} nodes; giving up (inconclusive)")
+        if len(out) >= budget:
+            holes = stack[::-1]
+            out += [HOLE] * len(holes)
+            return out, [(h, budget) for h in holes]
         rows, rhs, fixed = stack.pop()
-        M = np.vstack([np.array(rows).reshape(-1, n), box_M_arr])
-        m = np.concatenate([np.array(rhs, dtype=float), box_m_arr])
+        M = np.vstack([np.array(rows).reshape(-1, n), S.box_M])
+        m = np.concatenate([np.array(rhs, dtype=float), S.box_m])
         state, y, b, zmin = _certify_piece(M, m, problem, level, Pinv)
-        qps += 1
         if state == "closed":
-            nodes.append({"y": y.tolist()})  # type: ignore[union-attr]
-            leaves += 1
+            out.append({"y": y.tolist()})  # type: ignore[union-attr]
             continue
-        if len(fixed) == total:
+        if len(fixed) == S.total:
             leaf: dict[str, Any] = {}
             c, c0 = _pre_affine(problem, fixed, len(widths), 0)
             for s, key in ((1.0, "y+"), (-1.0, "y-")):
                 Mo = np.vstack([M, -s * c[None, :]])
                 mo = np.concatenate([m, [s * c0 - beta]])
                 st, yo, bo, zo = _certify_piece(Mo, mo, problem, level, Pinv)
-                qps += 1
                 if st == "open":
-                    raise ProofError(
-                        f"inclusion proof: the violating piece (sign {int(s):+d}) has z'Pz = {bo:.10g} < level {level:.10g}",
-                        zo,
-                    )
+                    out.append({"error": (f"inclusion proof: the violating piece (sign {int(s):+d}) has z'Pz = {bo:.10g} < level {level:.10g}", zo)})
+                    return out, []
                 if st == "tight" and bo < level:
-                    raise ProofError(
-                        f"inclusion proof: piece (sign {int(s):+d}) bound {bo:.12g} does not clear level {level:.12g}", zo
-                    )
+                    out.append({"error": (f"inclusion proof: piece (sign {int(s):+d}) bound {bo:.12g} does not clear level {level:.12g}", zo)})
+                    return out, []
                 leaf[key] = yo.tolist()  # type: ignore[union-attr]
-            nodes.append(leaf)
-            leaves += 1
-            full += 1
+            out.append(leaf)
             continue
         # split: the first unfixed neuron of the lowest unfixed layer, preferring one whose
         # hyperplane crosses the ellipsoid E(P, level)
@@ -195,9 +195,64 @@ def build_inclusion_tree(
             if score > best_score:
                 best_j, best_score = jj, score
         a, alpha = _pre_affine(problem, fixed, k, best_j)
-        nodes.append({"split": [k, best_j]})
+        out.append({"split": [k, best_j]})
         stack.append((rows + [-a], rhs + [alpha], {**fixed, (k, best_j): True}))
         stack.append((rows + [a], rhs + [-alpha], {**fixed, (k, best_j): False}))
+    return out, []
+
+
+#: Nodes of one piece of an inclusion tree on a parallel engine (about 0.2-0.5 s of work); in
+#: process the tree is one piece.
+PIECE_NODES = 200
+
+
+def build_inclusion_tree(
+    problem: LevelProblem,
+    level: float,
+    *,
+    max_nodes: int = 200000,
+    progress: Callable[[float], None] | None = None,
+    engine: Engine | None = None,
+) -> InclusionTree:
+    """Build the pre-order activation tree proving ``E(P, level)`` avoids every violating piece
+    inside the workspace box (the workspace faces are checked in closed form by the kernel).
+
+    ``engine`` explores the tree by pieces (:meth:`verify.parallel.Engine.explore`; default in
+    process); the tree is the same on any engine.
+
+    Raises :class:`ProofError` with the offending point if some piece has ``min z'Pz < level``
+    (the first such piece in pre-order), :class:`SolverError` if the tree has more than
+    ``max_nodes`` nodes before it.
+    """
+    eng = engine if engine is not None else InProcess()
+    setup = _Setup(problem, level)
+    shared = Shared.of(setup, _Setup, problem, level)
+
+    def step(done: int, total: int) -> None:
         if progress is not None:
-            progress(min(0.99, len(nodes) / max_nodes))
+            progress(min(0.99, done / max(total, 1)))
+
+    root: _Node = ([], [], {})
+    if isinstance(eng, InProcess):  # one piece, stopped where the node budget ends
+        entries, _ = _explore(setup, (root, max_nodes))
+    else:
+        # the pre-order count decides, as in process; a run that explores four times the budget
+        # (pieces after an unclosable one are explored too) gives up
+        try:
+            entries = eng.explore(_explore, shared, [(root, PIECE_NODES)], progress=step, limit=4 * max_nodes)[0]
+        except SolverError:
+            raise SolverError(f"inclusion proof: more than {max_nodes} nodes; giving up (inconclusive)") from None
+    nodes: list[dict[str, Any]] = []
+    leaves = full = 0
+    for k, e in enumerate(entries):
+        if k >= max_nodes or _is_hole(e):
+            raise SolverError(f"inclusion proof: more than {max_nodes} nodes; giving up (inconclusive)")
+        if "error" in e:
+            message, point = e["error"]
+            raise ProofError(message, point)
+        nodes.append(e)
+        if "split" not in e:
+            leaves += 1
+            full += "y" not in e
+    qps = len(nodes) + 2 * full
     return InclusionTree(nodes=nodes, leaves=leaves, full_leaves=full, qps=qps)
