@@ -24,6 +24,7 @@ from verify.epsilon.claim import error_bound_claim
 from verify.errors import InputError, Verdict
 from verify.numeric.exact import exact_number, exact_str
 from verify.numeric.rounding import float_down
+from verify.parallel import Engine
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.epsilon import EpsilonResult
@@ -148,7 +149,7 @@ def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kerne
 
 
 def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed: str | float | Fraction, *,
-                 time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True) -> ClaimOutcome:
+                 time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, engine: Engine | None = None) -> ClaimOutcome:
     """Decide ``sup_{Z_w} |phi_u/u_scale - N| <= claimed`` from a certified ``eps``.
 
     The attempts, in order (:mod:`verify.audit.claim`): the certified bound, the witness, a refined
@@ -166,6 +167,8 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
         Seconds for the refinement and the search together.
     kernel
         Re-check a box-tree proof with the trusted kernel.
+    engine
+        Where a refinement's boxes are evaluated (:mod:`verify.parallel`; default in process).
 
     Returns
     -------
@@ -205,7 +208,7 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
     if ratio > 1 + 1e-7:
         budget = max(1e-3, 0.5 * (deadline - time.perf_counter()))
         refined = certify_epsilon(model, net, target_ratio=min(ratio, 1e6), max_leaves=CLAIM_MAX_LEAVES,
-                                  time_limit=budget)
+                                  time_limit=budget, engine=engine)
         if Fraction(refined.epsilon) <= c:
             return proven(refined, "refined bound")
         if Fraction(refined.lower) > c:

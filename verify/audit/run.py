@@ -20,6 +20,7 @@ from verify.audit.loading import load_audited_network
 from verify.audit.result import AuditResult
 from verify.errors import InputError
 from verify.numeric.exact import exact_str
+from verify.parallel import Engine
 
 logger = logging.getLogger(__name__)
 
@@ -33,7 +34,8 @@ __all__ = ["RANGE_AGREEMENT_RTOL", "audit_network"]
 
 def audit_network(network_path: str | Path, model_arg: str | Path, *, config: str | None = None,
                   claimed_epsilon: str | float | Fraction | None = None, gain: str | None = None,
-                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False) -> AuditResult:
+                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False,
+                  engine: Engine | None = None) -> AuditResult:
     """Audit a network file against a model (see :mod:`verify.audit`).
 
     Parameters
@@ -54,6 +56,9 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         Re-check a box-tree proof of the claim with the trusted kernel.
     allow_pickle
         Admit a torch file holding a pickled module (loading it runs code from the file).
+    engine
+        Where the error-bound boxes are evaluated (:mod:`verify.parallel`; default in process);
+        the result is the same on any engine.
 
     Raises
     ------
@@ -95,12 +100,12 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         if mine is not None and abs(mine - ref) > RANGE_AGREEMENT_RTOL * max(1.0, abs(ref)):
             warnings.append(f"output range: the MILP {what} {mine:.12g} and the vertex {what} {ref:.12g} disagree")
     t = time.perf_counter()
-    eps = certify_epsilon(model, net)
+    eps = certify_epsilon(model, net, engine=engine)
     timings["epsilon"] = time.perf_counter() - t
     claim = None
     if claimed_epsilon is not None:
         t = time.perf_counter()
-        claim = decide_claim(model, net, eps, claimed_epsilon, time_limit=time_limit, kernel=kernel)
+        claim = decide_claim(model, net, eps, claimed_epsilon, time_limit=time_limit, kernel=kernel, engine=engine)
         timings["claim"] = time.perf_counter() - t
     level = None
     if gain is not None:

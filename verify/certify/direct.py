@@ -36,9 +36,9 @@ import numpy as np
 from verify.certify.boxtree import decode_box_tree
 from verify.certify.certificate import assemble, exact_str, round_decimal
 from verify.errors import InputError, Verdict
-from verify.certify.outcome import CertifyOutcome, kernel_check_verified
+from verify.certify.outcome import CertifyOutcome, kernel_check_verified, kernel_jobs
 from verify.gains import load_model_and_gain
-from verify.parallel import Engine
+from verify.parallel import Engine, InProcess, Shared
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -68,9 +68,40 @@ def _tangent_bound(P: Sequence[Sequence[Fraction]], lo: Sequence[Fraction], hi: 
     return sum((min(gi * a, gi * b) for gi, a, b in zip(g, lo, hi)), Fraction(0)) - q0
 
 
+class _ProofSetup:
+    """What the leaves of a direct tree need for their tangent bounds (built once per process)."""
+
+    def __init__(self, P: Sequence[Sequence[Fraction]], level: Fraction) -> None:
+        self.P_q = [[Fraction(x) for x in row] for row in P]
+        self.P_f = np.array([[float(x) for x in row] for row in self.P_q])
+        self.level = level
+
+
+def _outside_leaf(S: _ProofSetup, box: tuple[tuple[float, ...], tuple[float, ...]]) -> dict[str, Any] | None:
+    """An ``outside`` leaf's object (its tangent point, short if that suffices), or None if even the
+    exact minimiser's tangent bound does not exceed the level."""
+    from verify.direct import box_qp as _box_qp
+
+    lo, hi = np.array(box[0]), np.array(box[1])
+    z0 = _box_qp(S.P_f, lo, hi)
+    lo_q, hi_q = [Fraction(x) for x in box[0]], [Fraction(x) for x in box[1]]
+    short = [repr(float(x)) for x in z0]
+    if _tangent_bound(S.P_q, lo_q, hi_q, [Fraction(s) for s in short]) > S.level:
+        return {"kind": "outside", "z0": short}
+    full = [exact_str(Fraction(float(x))) for x in z0]
+    if not _tangent_bound(S.P_q, lo_q, hi_q, [Fraction(s) for s in full]) > S.level:
+        return None
+    return {"kind": "outside", "z0": full}
+
+
+#: Estimated seconds of one outside leaf's tangent bound (sizes work units only).
+_LEAF_COST = 1e-4
+
+
 def direct_proof(gain: Gain, level: Fraction, tree: Sequence[int], leaf_kinds: Sequence[str],
-                 root_lower: np.ndarray, root_upper: np.ndarray) -> list[Any]:
-    """The certificate's ``proof.direct_tree``: ``tree`` with each leaf replaced by its object.
+                 root_lower: np.ndarray, root_upper: np.ndarray, engine: Engine | None = None) -> list[Any]:
+    """The certificate's ``proof.direct_tree``: ``tree`` with each leaf replaced by its object
+    (the outside leaves' tangent points computed on ``engine``, default in process: the same on any).
 
     Raises
     ------
@@ -78,33 +109,31 @@ def direct_proof(gain: Gain, level: Fraction, tree: Sequence[int], leaf_kinds: S
         An ``outside`` leaf whose tangent bound does not exceed ``level`` even with the exact
         minimiser (the tree does not prove this level).
     """
-    from verify.direct import box_qp as _box_qp
-
-    P_f = np.asarray(gain.P, dtype=float)
-    P_q = [[Fraction(x) for x in row] for row in gain.P_exact]
+    eng = engine if engine is not None else InProcess()
     boxes = decode_box_tree(list(tree), root_lower, root_upper, where="direct tree")  # midpoints exact: dyadic roots
-    leaves = zip(boxes.lower, boxes.upper)
-    kinds = iter(leaf_kinds)
+    kinds = list(leaf_kinds)
+    outside = [(tuple(float(x) for x in lo), tuple(float(x) for x in hi))
+               for lo, hi, kind in zip(boxes.lower, boxes.upper, kinds) if kind != "inside"]
+    recipe = ([[str(x) for x in row] for row in gain.P_exact], level)
+    setup = _ProofSetup(*recipe)
+    objs = iter(eng.map(_outside_leaf, Shared.of(setup, _ProofSetup, *recipe), outside, cost=_LEAF_COST))
+    boxes_out = iter(outside)
     out: list[Any] = []
+    k = 0
     for t in tree:
         if t != -1:
             out.append(int(t))
             continue
-        lo, hi = next(leaves)
-        kind = next(kinds)
+        kind = kinds[k]
+        k += 1
         if kind == "inside":
             out.append({"kind": "inside"})
             continue
-        z0 = _box_qp(P_f, lo, hi)
-        lo_q, hi_q = [Fraction(float(x)) for x in lo], [Fraction(float(x)) for x in hi]
-        short = [repr(float(x)) for x in z0]
-        if _tangent_bound(P_q, lo_q, hi_q, [Fraction(s) for s in short]) > level:
-            out.append({"kind": "outside", "z0": short})
-            continue
-        full = [exact_str(Fraction(float(x))) for x in z0]
-        if not _tangent_bound(P_q, lo_q, hi_q, [Fraction(s) for s in full]) > level:
-            raise InputError(f"direct tree: outside leaf {lo.tolist()}..{hi.tolist()} meets E(P, {level})")
-        out.append({"kind": "outside", "z0": full})
+        obj = next(objs)
+        lo, hi = next(boxes_out)
+        if obj is None:
+            raise InputError(f"direct tree: outside leaf {list(lo)}..{list(hi)} meets E(P, {level})")
+        out.append(obj)
     return out
 
 
@@ -185,7 +214,8 @@ def certify_direct_model(
         proof = {"direct_root": {"lower": [exact_str(Fraction(float(x))) for x in res.root_lower],
                                  "upper": [exact_str(Fraction(float(x))) for x in res.root_upper]}}
         try:
-            proof["direct_tree"] = direct_proof(gain, Fraction(level_str), res.tree, kinds, res.root_lower, res.root_upper)
+            proof["direct_tree"] = direct_proof(gain, Fraction(level_str), res.tree, kinds, res.root_lower, res.root_upper,
+                                                engine=engine)
         except InputError as exc:
             status, reason, proof = Verdict.INCONCLUSIVE, str(exc), {}
     timings["proof"] = time.perf_counter() - t
@@ -202,7 +232,7 @@ def certify_direct_model(
     cert["method"] = "direct"
 
     t = time.perf_counter()
-    status, reason = kernel_check_verified(cert, status, reason, _drop_level_upper)
+    status, reason = kernel_check_verified(cert, status, reason, _drop_level_upper, kernel_jobs(engine))
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

@@ -27,7 +27,7 @@ import numpy as np
 
 from verify import __version__
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, attach_outcome, level_upper_witness, matrix_str, point_str, round_decimal
-from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides
+from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides, kernel_jobs
 from verify.epsilon.claim import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.errors import InputError, SolverError, Verdict
 from verify.numeric.exact import exact_str
@@ -319,7 +319,7 @@ def certify_multi(
                           level=level_str, level_upper=level_upper, status=status.value, summary=summary,
                           counterexample=counterexample, reason=reason, relative_degrees=model.relative_degrees)
     t = time.perf_counter()
-    status, reason = kernel_decides(cert, status, reason, _drop_witness)
+    status, reason = kernel_decides(cert, status, reason, _drop_witness, kernel_jobs(engine))
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

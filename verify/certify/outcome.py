@@ -12,10 +12,11 @@ from typing import Any
 
 from verify.certify.certificate import LEVEL_BACKOFF
 from verify.errors import Verdict
+from verify.parallel import DaskEngine, Engine
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BACKOFFS", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "kernel_check_verified", "kernel_decides"]
+__all__ = ["BACKOFFS", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "kernel_check_verified", "kernel_decides", "kernel_jobs"]
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
 LEVEL_AGREEMENT_RTOL = 1e-6
@@ -45,8 +46,16 @@ class CertifyOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+def kernel_jobs(engine: Engine | None) -> int:
+    """Processes for the kernel check at the end of a run: a local cluster's workers (idle by
+    then), else one. The kernel uses the standard library's pool, never Dask (``verify check --jobs``)."""
+    if isinstance(engine, DaskEngine) and engine.local:
+        return engine.workers
+    return 1
+
+
 def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | None,
-                          drop_witness: Callable[[dict[str, Any], Exception], None]) -> tuple[Verdict, str | None]:
+                          drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1) -> tuple[Verdict, str | None]:
     """Let the trusted kernel decide a certificate that claims ``verified`` (any other status is returned as is).
 
     A rejected witness (link ``witnesses``) is informative only: ``drop_witness(cert, exc)`` removes it and
@@ -61,6 +70,8 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
         The status the pipeline reached and its reason.
     drop_witness
         Removes the rejected witness from ``cert`` (and says so in the log).
+    jobs
+        Processes of the kernel's check (same verdict for any number).
 
     Returns
     -------
@@ -72,12 +83,12 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
     if status != Verdict.VERIFIED:
         return status, reason
     try:
-        check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+        check_certificate(load_exact(json.dumps(cert, sort_keys=True)), jobs=jobs)
     except CheckFailure as exc:
         if exc.link == "witnesses":
             drop_witness(cert, exc)
             try:
-                check_certificate(load_exact(json.dumps(cert, sort_keys=True)))
+                check_certificate(load_exact(json.dumps(cert, sort_keys=True)), jobs=jobs)
             except CheckFailure as exc2:
                 status, reason = Verdict.INCONCLUSIVE, f"the checker rejects the certificate: {exc2}"
         else:
@@ -90,7 +101,7 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
 
 
 def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
-                   drop_witness: Callable[[dict[str, Any], Exception], None]) -> tuple[Verdict, str | None]:
+                   drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1) -> tuple[Verdict, str | None]:
     """The last step of every certify run: a ``refuted`` certificate whose counterexample the kernel
     does not re-evaluate becomes inconclusive (and loses it); a ``verified`` one goes through
     :func:`kernel_check_verified`. ``cert`` is updated in place; returns the final status and reason."""
@@ -103,4 +114,4 @@ def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
             status, reason = Verdict.INCONCLUSIVE, f"a counterexample was reported but does not re-evaluate exactly: {exc}"
             cert["status"], cert["reason"] = status.value, reason
             cert.pop("counterexample", None)
-    return kernel_check_verified(cert, status, reason, drop_witness)
+    return kernel_check_verified(cert, status, reason, drop_witness, jobs)

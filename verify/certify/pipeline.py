@@ -22,7 +22,7 @@ from typing import Any, Literal
 import numpy as np
 
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, level_upper_witness, point_str, round_decimal
-from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides
+from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides, kernel_jobs
 from verify.errors import InputError, SolverError, Verdict
 from verify.gains import load_model_and_gain
 from verify.parallel import Engine
@@ -201,7 +201,7 @@ def certify_model(
                     proof=proof, summary=summary, reason=reason, counterexample=counterexample)
     # -- the kernel decides --------------------------------------------------------------------------
     t = time.perf_counter()
-    status, reason = kernel_decides(cert, status, reason, _drop_witness)
+    status, reason = kernel_decides(cert, status, reason, _drop_witness, kernel_jobs(engine))
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

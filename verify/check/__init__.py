@@ -12,9 +12,11 @@ from .kernel import CheckFailure, LeafRules, check_certificate, check_error_boun
 __all__ = ["CheckFailure", "LeafRules", "check_certificate", "check_error_bound", "load_exact", "check_file"]
 
 
-def check_file(path: str) -> dict:  # type: ignore[type-arg]
+def check_file(path: str, jobs: int = 1) -> dict:  # type: ignore[type-arg]
     """Read and check a certificate file. Raises :class:`CheckFailure` (link ``"structure"`` for a
-    file that cannot be read as a certificate, naming the file) or returns the kernel's summary."""
+    file that cannot be read as a certificate, naming the file) or returns the kernel's summary.
+    ``jobs`` > 1 checks the leaves of large trees in that many worker processes (same verdict;
+    see :func:`check_certificate`)."""
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
@@ -26,7 +28,7 @@ def check_file(path: str) -> dict:  # type: ignore[type-arg]
         raise CheckFailure("structure", f"{path}: cannot read ({exc.strerror or exc})") from None
     data = load_exact(raw, path)
     try:
-        return check_certificate(data)
+        return check_certificate(data, jobs=jobs)
     except CheckFailure as exc:
         if exc.link == "structure" and not str(exc).startswith(f"structure: {path}"):
             raise CheckFailure("structure", f"{path}: {str(exc).split(': ', 1)[1]}") from None

@@ -139,13 +139,15 @@ bound it publishes is the one checked; the finished certificate is checked in fu
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
 from fractions import Fraction as Q
 from typing import Any
 
 from flint import arb, ctx
 
+from . import pool as _pool
 from .expr import DomainFailure, constant, evaluate, evaluate2, parse_expr, value
 from .network import _ZERO, Net, forms_range
 from .numbers import (
@@ -283,9 +285,9 @@ class ErrorBound:
         us = exact(self.u_scale)
         return v / us, tuple(x / us for x in g)
 
-    def check_epsilon(self, tree: Any = None) -> int:
-        """Link ``epsilon``: the box tree tiles the workspace and every leaf's mean-value enclosure
-        of |phi_u/u_scale - N| is <= epsilon. Returns the number of leaves."""
+    def _epsilon_start(self, tree: Any) -> tuple[list[Any], arb]:
+        """The epsilon tree (``proof.epsilon_tree`` when ``tree`` is None) and epsilon as a ball,
+        once the link can be checked at all."""
         if self.system is None:
             raise CheckFailure("epsilon", "no system definition: epsilon cannot be checked (abstract problem)")
         if tree is None:
@@ -294,34 +296,31 @@ class ErrorBound:
             raise CheckFailure("epsilon", "proof.epsilon_tree: expected a pre-order list")
         if self.eps < 0:
             raise CheckFailure("epsilon", "epsilon must be non-negative")
-        eps_a = exact(self.eps)
+        return tree, exact(self.eps)
+
+    def check_epsilon(self, tree: Any = None) -> int:
+        """Link ``epsilon``: the box tree tiles the workspace and every leaf's mean-value enclosure
+        of |phi_u/u_scale - N| is <= epsilon. Returns the number of leaves."""
+        tree, eps_a = self._epsilon_start(tree)
+        leaves = 0
+        for pos, lo, hi, t in self._epsilon_walk(tree):
+            leaves += 1
+            self.epsilon_leaf(pos, lo, hi, t, eps_a)
+        return leaves
+
+    def _epsilon_walk(self, tree: list[Any]) -> Iterator[tuple[int, list[Q], list[Q], Any]]:
+        """The leaves ``(position, lower, upper, entry)`` of the box tree in pre-order; raises
+        where the tree does not tile the workspace (each failure once the leaves before it hold)."""
         stack = [(list(self.lo), list(self.hi), 0)]
-        leaves, pos = 0, 0
+        pos = 0
         while stack:
             if pos >= len(tree):
                 raise CheckFailure("epsilon", "proof.epsilon_tree ends before the box is tiled")
             lo, hi, depth = stack.pop()
             t = tree[pos]
             pos += 1
-            if isinstance(t, dict):
-                leaves += 1
-                self.taylor_leaf(lo, hi, t, eps_a, f"proof.epsilon_tree[{pos - 1}]")
-                continue
-            if isinstance(t, Q) and t == -1:
-                leaves += 1
-                try:
-                    mid = [(a + b) / 2 for a, b in zip(lo, hi)]
-                    vm, _ = self.target([(m, m) for m in mid], False)
-                    gm = vm - self.net.forward_arb(mid)
-                    _, gphi = self.target(list(zip(lo, hi)), True)
-                except DomainFailure as exc:
-                    raise _relabel(exc, "epsilon", f"leaf box {_box(lo, hi)}: phi_u may be undefined: ") from None
-                gn = self.net.clarke(lo, hi)
-                ub = abs(gm)
-                for i in range(len(lo)):
-                    ub += abs(gphi[i] - gn[i]) * exact((hi[i] - lo[i]) / 2)
-                if not ub <= eps_a:
-                    raise CheckFailure("epsilon", f"leaf box {_box(lo, hi)}: error enclosure {ub.upper()} exceeds epsilon")
+            if isinstance(t, dict) or (isinstance(t, Q) and t == -1):
+                yield pos - 1, lo, hi, t
                 continue
             if not isinstance(t, Q) or t.denominator != 1 or not 0 <= t < len(lo):
                 raise CheckFailure("epsilon", f"proof.epsilon_tree[{pos - 1}]: expected -1 or a split dimension")
@@ -336,8 +335,26 @@ class ErrorBound:
             stack.append((lo, hi2, depth + 1))  # left child next (pre-order)
         if pos != len(tree):
             raise CheckFailure("epsilon", "proof.epsilon_tree has entries after the box is tiled")
-        return leaves
 
+    def epsilon_leaf(self, pos: int, lo: list[Q], hi: list[Q], t: Any, eps_a: arb) -> None:
+        """The leaf at ``proof.epsilon_tree[pos]`` on the box ``[lo, hi]``: a second-order leaf
+        (``{"taylor": ...}``) or ``-1``, the first-order rule; raises unless it proves the bound."""
+        if isinstance(t, dict):
+            self.taylor_leaf(lo, hi, t, eps_a, f"proof.epsilon_tree[{pos}]")
+            return
+        try:
+            mid = [(a + b) / 2 for a, b in zip(lo, hi)]
+            vm, _ = self.target([(m, m) for m in mid], False)
+            gm = vm - self.net.forward_arb(mid)
+            _, gphi = self.target(list(zip(lo, hi)), True)
+        except DomainFailure as exc:
+            raise _relabel(exc, "epsilon", f"leaf box {_box(lo, hi)}: phi_u may be undefined: ") from None
+        gn = self.net.clarke(lo, hi)
+        ub = abs(gm)
+        for i in range(len(lo)):
+            ub += abs(gphi[i] - gn[i]) * exact((hi[i] - lo[i]) / 2)
+        if not ub <= eps_a:
+            raise CheckFailure("epsilon", f"leaf box {_box(lo, hi)}: error enclosure {ub.upper()} exceeds epsilon")
 
     def taylor_leaf(self, lo: list[Q], hi: list[Q], node: Any, eps_a: arb | None, where: str) -> list[arb]:
         """A second-order leaf ``{"taylor": [phase tree]}`` of the epsilon tree (rule in the module
@@ -589,6 +606,50 @@ class Constraint(ErrorBound):
         if abs(self.net.forward([Q(0)] * len(self.lo))) > self.beta:
             raise CheckFailure("bound", "the origin violates the tightened constraint |N(0)| <= u_bar/u_scale - epsilon")
 
+    # -- the leaves of the trees in worker processes (``jobs`` > 1, :mod:`.pool`) --------------
+    def tree_work(self, kind: str) -> _pool.Tree:
+        """The tree ``kind`` (``"epsilon"``, ``"inclusion"`` or ``"direct"``) walked in pre-order:
+        its leaves (the arguments of :meth:`leaf_rule`), their estimated costs, and the failure the
+        walk ended with, if any (it is raised once every leaf before it holds)."""
+        leaves: list[Any] = []
+        error: Exception | None = None
+        try:
+            if kind == "epsilon":
+                tree, _ = self._epsilon_start(None)
+                leaves.extend(self._epsilon_walk(tree))
+            elif kind == "inclusion":
+                tree, _, _ = self._inclusion_start()
+                leaves.extend((pos, node, fixed) for pos, node, _, fixed in self._inclusion_walk(tree, None))
+            else:
+                tree, lo0, hi0 = self._direct_start()  # type: ignore[attr-defined]
+                leaves.extend(self._direct_walk(tree, lo0, hi0))  # type: ignore[attr-defined]
+        except Exception as exc:  # noqa: BLE001 - raised in pre-order by the pool
+            error = exc
+        at = 1 if kind == "inclusion" else 3
+        costs = [_leaf_cost(kind, leaf[at]) for leaf in leaves]
+        slim = object.__new__(type(self))  # what the rule reads, and nothing of the certificate else
+        slim.__dict__.update({k: self.__dict__[k] for k in _LEAF_FIELDS[kind] if k in self.__dict__})
+        return _pool.Tree(slim, kind, leaves, costs, error)
+
+    def leaf_rule(self, kind: str) -> Callable[[Any], None]:
+        """The check of one leaf of the tree ``kind`` (see :meth:`tree_work`), raising as the
+        sequential check does at that leaf: :meth:`epsilon_leaf`, :meth:`inclusion_leaf` (its split
+        rows rebuilt from its path) or :meth:`direct_leaf`."""
+        if kind == "epsilon":
+            eps_a = exact(self.eps)
+            return lambda leaf: self.epsilon_leaf(*leaf, eps_a)
+        if kind == "inclusion":
+            box_rows, pre1 = self._inclusion_rows()
+            memo: list[Any] = [[], []]
+
+            def rule(leaf: tuple[int, dict[str, Any], dict[tuple[int, int], bool]]) -> None:
+                pos, node, fixed = leaf
+                self.inclusion_leaf(pos, node, self.path_rows(fixed, pre1, memo) + box_rows, fixed, pre1)
+
+            return rule
+        ub = exact(self.u_bar)
+        return lambda leaf: self.direct_leaf(*leaf, ub)  # type: ignore[attr-defined]
+
     def leaf_bound(self, rows: list[tuple[list[Q], Q]], y: Any, where: str) -> Q:
         """Weak-duality lower bound of z'Pz on {z : M z <= m} from multipliers ``y >= 0`` (exact)."""
         ys = vec(y, len(rows), where)
@@ -598,23 +659,45 @@ class Constraint(ErrorBound):
         g = [sum((yv * r[0][j] for yv, r in zip(ys, rows) if yv), Q(0)) for j in range(n)]
         return -sum((yv * r[1] for yv, r in zip(ys, rows) if yv), Q(0)) - quad(g, self.Pinv) / 4
 
-    def check_inclusion(self) -> int:
-        """Link ``inclusion``: the activation tree covers every sign pattern and every leaf's bound
-        is >= level. Returns the number of leaves."""
+    def _inclusion_start(self) -> tuple[list[Any], list[tuple[list[Q], Q]], list[tuple[list[Q], Q]]]:
+        """The activation tree, the box rows of every leaf and the layer-1 forms (see
+        :meth:`check_inclusion`); resets the cache of layer forms."""
         tree = self.d["proof"].get("inclusion_tree")
         if not isinstance(tree, list):
             raise CheckFailure("inclusion", "proof.inclusion_tree: expected a pre-order list")
+        box_rows, pre1 = self._inclusion_rows()
+        return tree, box_rows, pre1
+
+    def _inclusion_rows(self) -> tuple[list[tuple[list[Q], Q]], list[tuple[list[Q], Q]]]:
+        """The box rows (Tz within the workspace) and the layer-1 forms in z; a fresh form cache."""
         n, net = self.n, self.net
         box_rows = []
         for i in range(len(net.inputs)):
             box_rows.append((self.T[i], self.hi[i]))
             box_rows.append(([-v for v in self.T[i]], -self.lo[i]))
-        widths = net.hidden
         self._forms_cache: dict[tuple[Any, ...], list[tuple[list[Q], Q]]] = {}
         # layer-1 pre-activations are affine in z: pre_j(z) = (W1_j T) z + b1_j
         pre1 = [([sum((w * self.T[i][c] for i, w in enumerate(row)), Q(0)) for c in range(n)], bj) for row, bj in zip(net.W[0], net.b[0])]
+        return box_rows, pre1
+
+    def check_inclusion(self) -> int:
+        """Link ``inclusion``: the activation tree covers every sign pattern and every leaf's bound
+        is >= level. Returns the number of leaves."""
+        tree, box_rows, pre1 = self._inclusion_start()
+        leaves = 0
+        for pos, node, rows, fixed in self._inclusion_walk(tree, pre1):
+            leaves += 1
+            self.inclusion_leaf(pos, node, rows + box_rows, fixed, pre1)
+        return leaves
+
+    def _inclusion_walk(self, tree: list[Any], pre1: list[tuple[list[Q], Q]] | None
+                        ) -> Iterator[tuple[int, dict[str, Any], list[tuple[list[Q], Q]], dict[tuple[int, int], bool]]]:
+        """The leaves ``(position, node, split rows, fixed)`` of the activation tree in pre-order
+        (``fixed`` maps each neuron split on the path, in path order, to its phase); raises where
+        the tree is malformed. With ``pre1`` None the split rows are not built (left empty)."""
+        widths = self.net.hidden
         stack: list[tuple[list[tuple[list[Q], Q]], dict[tuple[int, int], bool]]] = [([], {})]
-        pos, leaves = 0, 0
+        pos = 0
         while stack:
             rows, fixed = stack.pop()
             if pos >= len(tree) or not isinstance(tree[pos], dict):
@@ -628,30 +711,54 @@ class Constraint(ErrorBound):
                     raise CheckFailure("inclusion", f"{where}: bad split neuron {(k, j)}")
                 if any((kk, jj) not in fixed for kk in range(k) for jj in range(widths[kk])):
                     raise CheckFailure("inclusion", f"{where}: layer {k} split before layers < {k} are fixed")
-                a, alpha = self.preact(pre1, fixed, k, j)
-                act = (rows + [([-v for v in a], alpha)], {**fixed, (k, j): True})
-                ina = (rows + [(a, -alpha)], {**fixed, (k, j): False})
-                stack.append(act)
-                stack.append(ina)  # inactive child first in pre-order
+                act_rows, ina_rows = rows, rows
+                if pre1 is not None:
+                    a, alpha = self.preact(pre1, fixed, k, j)
+                    act_rows, ina_rows = rows + [([-v for v in a], alpha)], rows + [(a, -alpha)]
+                stack.append((act_rows, {**fixed, (k, j): True}))
+                stack.append((ina_rows, {**fixed, (k, j): False}))  # inactive child first in pre-order
                 continue
-            leaves += 1
-            allrows = rows + box_rows
-            if "y" in node:
-                keys(node, where, required={"y"})
-                if self.leaf_bound(allrows, node["y"], f"{where}.y") < self.level:
-                    raise CheckFailure("inclusion", f"{where}: leaf bound below the level")
-                continue
-            keys(node, where, required={"y+", "y-"})
-            if len(fixed) != sum(widths):
-                raise CheckFailure("inclusion", f"{where}: a leaf with output rows needs every neuron fixed")
-            c, c0 = self.preact(pre1, fixed, len(widths), 0)
-            for s, key in ((1, "y+"), (-1, "y-")):
-                out = ([-s * v for v in c], s * c0 - self.beta)
-                if self.leaf_bound(allrows + [out], node[key], f"{where}.{key}") < self.level:
-                    raise CheckFailure("inclusion", f"{where}: violation piece (sign {s:+d}) bound below the level")
+            yield pos - 1, node, rows, fixed
         if pos != len(tree):
             raise CheckFailure("inclusion", "proof.inclusion_tree has entries after every pattern is covered")
-        return leaves
+
+    def path_rows(self, fixed: dict[tuple[int, int], bool], pre1: list[tuple[list[Q], Q]], memo: list[Any]) -> list[tuple[list[Q], Q]]:
+        """The split rows of a leaf whose path fixes ``fixed`` (in path order), as
+        :meth:`_inclusion_walk` builds them; ``memo`` (``[path, rows]`` of the previous leaf, at
+        first ``[[], []]``) lets consecutive leaves share the rows of their common prefix."""
+        items = list(fixed.items())
+        prev, prev_rows = memo
+        c = 0
+        while c < len(items) and c < len(prev) and items[c] == prev[c]:
+            c += 1
+        rows = prev_rows[:c]
+        part = dict(items[:c])
+        for (k, j), on in items[c:]:
+            a, alpha = self.preact(pre1, part, k, j)
+            rows.append(([-v for v in a], alpha) if on else (a, -alpha))
+            part[(k, j)] = on
+        memo[:] = [items, rows]
+        return rows
+
+    def inclusion_leaf(self, pos: int, node: dict[str, Any], allrows: list[tuple[list[Q], Q]],
+                       fixed: dict[tuple[int, int], bool], pre1: list[tuple[list[Q], Q]]) -> None:
+        """The leaf at ``proof.inclusion_tree[pos]`` with its rows (split rows, then box rows):
+        raises unless its multipliers bound z'Pz below by the level."""
+        where = f"proof.inclusion_tree[{pos}]"
+        widths = self.net.hidden
+        if "y" in node:
+            keys(node, where, required={"y"})
+            if self.leaf_bound(allrows, node["y"], f"{where}.y") < self.level:
+                raise CheckFailure("inclusion", f"{where}: leaf bound below the level")
+            return
+        keys(node, where, required={"y+", "y-"})
+        if len(fixed) != sum(widths):
+            raise CheckFailure("inclusion", f"{where}: a leaf with output rows needs every neuron fixed")
+        c, c0 = self.preact(pre1, fixed, len(widths), 0)
+        for s, key in ((1, "y+"), (-1, "y-")):
+            out = ([-s * v for v in c], s * c0 - self.beta)
+            if self.leaf_bound(allrows + [out], node[key], f"{where}.{key}") < self.level:
+                raise CheckFailure("inclusion", f"{where}: violation piece (sign {s:+d}) bound below the level")
 
     def preact(self, pre1: list[tuple[list[Q], Q]], fixed: dict[tuple[int, int], bool], k: int, j: int) -> tuple[list[Q], Q]:
         """Affine form (in z) of the pre-activation of neuron j of layer k (k = number of hidden
@@ -928,8 +1035,9 @@ class Certificate(Constraint, _ClosedLoop):
                 raise CheckFailure("counterexample", "the point is not in E(P, level) or satisfies the constraint")
         return {"status": "refuted", "checked": True}
 
-    def check(self) -> dict[str, Any]:
-        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`)."""
+    def check(self, jobs: int = 1) -> dict[str, Any]:
+        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
+        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -942,8 +1050,12 @@ class Certificate(Constraint, _ClosedLoop):
         self.check_bound()
         self.check_faces()
         points = self.check_system()
-        box_leaves = self.check_epsilon()
-        tree_leaves = self.check_inclusion()
+        counts = _check_trees([(self, "epsilon", None), (self, "inclusion", None)], jobs)
+        if counts is None:
+            box_leaves = self.check_epsilon()
+            tree_leaves = self.check_inclusion()
+        else:
+            box_leaves, tree_leaves = counts
         self.check_witnesses()
         return {"status": "verified", "checked": True, "format": self.fmt, "epsilon_leaves": box_leaves,
                 "inclusion_leaves": tree_leaves, "system_test_points": points}
@@ -1001,24 +1113,37 @@ class DirectCertificate(Certificate):
         if self.level <= 0:
             raise CheckFailure("bound", "level must be positive (E(P, 0) = {0} has no interior)")
 
-    def check_direct(self) -> int:
-        """Link ``direct``: the box tree on phi_u covers E(P, level) with inside/outside leaves."""
+    def _direct_start(self) -> tuple[list[Any], list[Q], list[Q]]:
+        """The direct tree and its root box, once the root is shown to contain E(P, level)."""
         proof = self.proof_keys({"direct_root", "direct_tree"})
         root = keys(proof["direct_root"], "proof.direct_root", required={"lower", "upper"})
-        tree, n, ub = proof["direct_tree"], self.n, exact(self.u_bar)
+        tree, n = proof["direct_tree"], self.n
         lo0, hi0 = vec(root["lower"], n, "proof.direct_root.lower"), vec(root["upper"], n, "proof.direct_root.upper")
         for i in range(n):
             if not (lo0[i] <= 0 <= hi0[i] and min(lo0[i] ** 2, hi0[i] ** 2) >= self.level * self.Pinv[i][i]):
                 raise CheckFailure("direct", f"proof.direct_root does not contain E(P, level) along z{i + 1}")
         if not isinstance(tree, list):
             raise CheckFailure("direct", "proof.direct_tree: expected a pre-order list")
+        return tree, lo0, hi0
+
+    def check_direct(self) -> int:
+        """Link ``direct``: the box tree on phi_u covers E(P, level) with inside/outside leaves."""
+        tree, lo0, hi0 = self._direct_start()
+        ub = exact(self.u_bar)
+        for pos, lo, hi, t in self._direct_walk(tree, lo0, hi0):
+            self.direct_leaf(pos, lo, hi, t, ub)
+        return sum(1 for t in tree if isinstance(t, dict))
+
+    def _direct_walk(self, tree: list[Any], lo0: list[Q], hi0: list[Q]) -> Iterator[tuple[int, list[Q], list[Q], dict[str, Any]]]:
+        """The leaves ``(position, lower, upper, node)`` of the direct tree in pre-order (inside
+        and outside leaves); raises where the tree does not tile the root box."""
+        n = self.n
         stack, pos = [(lo0, hi0, 0)], 0
         while stack:
             if pos >= len(tree):
                 raise CheckFailure("direct", "proof.direct_tree ends before the root box is tiled")
             (lo, hi, depth), t, where = stack.pop(), tree[pos], f"proof.direct_tree[{pos}]"
             pos += 1
-            box = list(zip(lo, hi))
             if isinstance(t, Q) and t.denominator == 1 and 0 <= t < n:
                 if depth >= MAX_BISECTIONS:
                     raise CheckFailure("structure", f"{where}: deeper than {MAX_BISECTIONS} bisections")
@@ -1026,27 +1151,34 @@ class DirectCertificate(Certificate):
                 left, right = hi[:], lo[:]
                 left[i] = right[i] = (lo[i] + hi[i]) / 2
                 stack += [(right, hi, depth + 1), (lo, left, depth + 1)]  # left child next (pre-order)
-            elif isinstance(t, dict) and t.get("kind") == "outside":
-                keys(t, where, required={"kind", "z0"})
-                z0 = vec(t["z0"], n, f"{where}.z0")
-                g = [2 * sum((self.P[i][j] * z0[j] for j in range(n)), Q(0)) for i in range(n)]
-                low = sum((min(gi * l, gi * h) for gi, (l, h) in zip(g, box)), Q(0)) - quad(z0, self.P)
-                if not low > self.level:
-                    raise CheckFailure("direct", f"{where}: outside leaf: the tangent bound does not exceed the level")
-            elif isinstance(t, dict) and t.get("kind") == "inside":
-                keys(t, where, required={"kind"})
-                nat, d = self.enclose(box, True, where)
-                if not (nat >= -ub and nat <= ub):  # natural extension too wide: the mean-value form
-                    mv, _ = self.enclose([((l + h) / 2,) * 2 for l, h in box], False, where)
-                    for di, (l, h) in zip(d, box):
-                        mv += di * ball((l - h) / 2, (h - l) / 2)
-                    if not ((nat >= -ub or mv >= -ub) and (nat <= ub or mv <= ub)):
-                        raise CheckFailure("direct", f"{where} (box {_box(lo, hi)}): inside leaf: |phi_u| may exceed u_bar")
+            elif isinstance(t, dict) and t.get("kind") in ("outside", "inside"):
+                yield pos - 1, lo, hi, t
             else:
                 raise CheckFailure("direct", f"{where}: expected a split dimension or an inside/outside leaf")
         if pos != len(tree):
             raise CheckFailure("direct", "proof.direct_tree has entries after the root box is tiled")
-        return sum(1 for t in tree if isinstance(t, dict))
+
+    def direct_leaf(self, pos: int, lo: list[Q], hi: list[Q], t: dict[str, Any], ub: arb) -> None:
+        """The leaf at ``proof.direct_tree[pos]`` on the box ``[lo, hi]`` (``ub`` the ball of
+        u_bar): an outside leaf's tangent bound exceeds the level, an inside leaf keeps
+        |phi_u| <= u_bar; raises otherwise."""
+        n, where, box = self.n, f"proof.direct_tree[{pos}]", list(zip(lo, hi))
+        if t.get("kind") == "outside":
+            keys(t, where, required={"kind", "z0"})
+            z0 = vec(t["z0"], n, f"{where}.z0")
+            g = [2 * sum((self.P[i][j] * z0[j] for j in range(n)), Q(0)) for i in range(n)]
+            low = sum((min(gi * l, gi * h) for gi, (l, h) in zip(g, box)), Q(0)) - quad(z0, self.P)
+            if not low > self.level:
+                raise CheckFailure("direct", f"{where}: outside leaf: the tangent bound does not exceed the level")
+            return
+        keys(t, where, required={"kind"})
+        nat, d = self.enclose(box, True, where)
+        if not (nat >= -ub and nat <= ub):  # natural extension too wide: the mean-value form
+            mv, _ = self.enclose([((l + h) / 2,) * 2 for l, h in box], False, where)
+            for di, (l, h) in zip(d, box):
+                mv += di * ball((l - h) / 2, (h - l) / 2)
+            if not ((nat >= -ub or mv >= -ub) and (nat <= ub or mv <= ub)):
+                raise CheckFailure("direct", f"{where} (box {_box(lo, hi)}): inside leaf: |phi_u| may exceed u_bar")
 
     def check_system(self) -> int:
         """Link ``system``: the linearisation test (:mod:`.system`); returns the points tested."""
@@ -1063,8 +1195,9 @@ class DirectCertificate(Certificate):
             return False
         return bool(u >= exact(self.u_bar) or u <= -exact(self.u_bar))
 
-    def check(self) -> dict[str, Any]:
-        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`)."""
+    def check(self, jobs: int = 1) -> dict[str, Any]:
+        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
+        ``jobs`` > 1 worker processes check the leaves of a large direct tree (same verdict)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -1072,7 +1205,8 @@ class DirectCertificate(Certificate):
             raise CheckFailure("structure", f"status: a direct certificate is verified or inconclusive, found {status!r}")
         self.check_gain()
         self.check_bound()
-        leaves = self.check_direct()
+        counts = _check_trees([(self, "direct", None)], jobs)
+        leaves = self.check_direct() if counts is None else counts[0]
         points = self.check_system()
         self.check_witnesses()
         return {"status": "verified", "checked": True, "format": self.fmt, "method": "direct",
@@ -1290,8 +1424,9 @@ class MultiCertificate(_ClosedLoop):
                 raise CheckFailure("counterexample", f"the point is not in E(P, level) or satisfies constraints[{j}]")
         return {"status": "refuted", "checked": True, "format": self.fmt, "input": j}
 
-    def check(self) -> dict[str, Any]:
-        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`)."""
+    def check(self, jobs: int = 1) -> dict[str, Any]:
+        """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
+        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -1305,17 +1440,76 @@ class MultiCertificate(_ClosedLoop):
         self.check_faces()
         points = self.check_system()
         box_leaves, tree_leaves = [], []
-        for c in self.cons:
-            with _scope(c.j):
-                box_leaves.append(c.check_epsilon())
-        for c in self.cons:
-            with _scope(c.j):
-                tree_leaves.append(c.check_inclusion())
+        counts = _check_trees([(c, "epsilon", c.j) for c in self.cons] + [(c, "inclusion", c.j) for c in self.cons], jobs)
+        if counts is not None:
+            box_leaves, tree_leaves = counts[:self.m], counts[self.m:]
+        else:
+            for c in self.cons:
+                with _scope(c.j):
+                    box_leaves.append(c.check_epsilon())
+            for c in self.cons:
+                with _scope(c.j):
+                    tree_leaves.append(c.check_inclusion())
         self.check_witnesses()
         return {"status": "verified", "checked": True, "format": self.fmt, "inputs": [c.name for c in self.cons],
                 "epsilon_leaves": box_leaves, "inclusion_leaves": tree_leaves,
                 "epsilon_leaves_total": sum(box_leaves), "inclusion_leaves_total": sum(tree_leaves),
                 "system_test_points": points}
+
+
+# ---------------------------------------------------------------- worker processes -----------
+#: The fields of its owner that the leaf rule of each tree reads (the copy shipped to workers).
+_LEAF_FIELDS = {
+    "epsilon": ("net", "phi", "u_scale", "eps"),
+    "inclusion": ("n", "net", "T", "lo", "hi", "Pinv", "level", "beta"),
+    "direct": ("n", "P", "level", "K", "phi", "u_bar"),
+}
+
+
+def _leaf_cost(kind: str, node: Any) -> float:
+    """Estimated seconds to check the leaf ``node`` of a tree ``kind`` (0 for an inner node)."""
+    if kind == "epsilon":
+        if isinstance(node, dict):
+            phases = node.get("taylor")
+            return 2e-4 + 2e-5 * (len(phases) if isinstance(phases, list) else 0)
+        return 2.5e-4 if isinstance(node, Q) and node == -1 else 0.0
+    if kind == "inclusion":
+        return 2e-4 if isinstance(node, dict) and "split" not in node else 0.0
+    return 1e-4 if isinstance(node, dict) else 0.0
+
+
+def _check_trees(parts: list[tuple[Constraint, str, int | None]], jobs: int) -> list[int] | None:
+    """The trees ``parts`` (owner, kind, the constraint whose :func:`_scope` names failures)
+    checked in order by ``jobs`` worker processes; returns their numbers of leaves, or None (having
+    checked nothing) for ``jobs`` = 1 or trees too small to be worth a pool: the caller then runs
+    the sequential checks. Raises the failure the sequential checks would raise first."""
+    if jobs <= 1:
+        return None
+    raw: list[float] = []  # an estimate from the entries of the trees, before walking them
+    for owner, kind, _ in parts:
+        proof = owner.d.get("proof")
+        tree = proof.get(f"{kind}_tree") if isinstance(proof, dict) else None
+        if isinstance(tree, list):
+            raw.extend(_leaf_cost(kind, t) for t in tree)
+    if not _pool.worth_a_pool(sum(raw), sum(1 for c in raw if c)):
+        return None
+    trees: list[_pool.Tree] = []
+    with _pool.collector_paused():  # the walks keep many new objects, no cycles: a third faster
+        for owner, kind, _ in parts:
+            trees.append(owner.tree_work(kind))
+            if trees[-1].error is not None:
+                break  # the later trees are not reached
+    if not _pool.worth_a_pool(sum(sum(t.costs) for t in trees), sum(len(t.leaves) for t in trees)):
+        return None
+    try:
+        with _pool.Pool(trees, jobs) as workers:
+            for i, (_, _, j) in enumerate(parts[:len(trees)]):
+                with _scope(j) if j is not None else nullcontext():
+                    workers.result(i)
+    except _pool.Unavailable as exc:  # the same verdict, in process
+        warnings.warn(f"verify check: no worker processes ({exc}); checking in process", RuntimeWarning, stacklevel=2)
+        return None
+    return [len(t.leaves) for t in trees]
 
 
 # ---------------------------------------------------------------- entry point ----------------
@@ -1334,20 +1528,26 @@ def _guarded(run: Any) -> Any:
         ctx.prec = saved
 
 
-def check_certificate(data: Any) -> dict[str, Any]:
+def check_certificate(data: Any, jobs: int = 1) -> dict[str, Any]:
     """Check every link; returns a summary, raises :class:`CheckFailure` at the first failing link.
 
     A ``"refuted"`` certificate is valid when its counterexample re-evaluates as one; an
     ``"inconclusive"`` one claims nothing (its structure is still checked). Malformed data that
-    slips past the explicit shape checks is reported as a ``structure`` failure, never as valid."""
+    slips past the explicit shape checks is reported as a ``structure`` failure, never as valid.
+
+    With ``jobs`` > 1, ``jobs`` worker processes check the leaves of the trees (:mod:`.pool`)
+    when they are large enough to be worth it; the verdict, and on a failure its message (the
+    first failing leaf in pre-order), are those of ``jobs`` = 1."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs: expected a positive integer, found {jobs!r}")
 
     def run() -> dict[str, Any]:
         if isinstance(data, dict) and data.get("format") == FORMAT_3:
-            return MultiCertificate(data).check()
+            return MultiCertificate(data).check(jobs)
         if isinstance(data, dict) and data.get("method") == "direct":
-            return DirectCertificate(data).check()
+            return DirectCertificate(data).check(jobs)
         if isinstance(data, dict) and "method" in data:
             raise CheckFailure("structure", "method: expected 'direct' or no method field")
-        return Certificate(data).check()
+        return Certificate(data).check(jobs)
 
     return _guarded(run)

@@ -44,6 +44,16 @@ class Net:
         self.ba = [[exact(x) for x in b] for b in self.b]
         self._Wm: list[arb_mat] | None = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        # pickled for a worker process (``--jobs``): the exact weights; the balls are rebuilt
+        return {"inputs": self.inputs, "W": self.W, "b": self.b}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.inputs, self.W, self.b = state["inputs"], state["W"], state["b"]
+        self.Wa = [[[exact(x) for x in row] for row in W] for W in self.W]
+        self.ba = [[exact(x) for x in b] for b in self.b]
+        self._Wm = None
+
     @property
     def hidden(self) -> list[int]:
         return [len(b) for b in self.b[:-1]]

@@ -22,6 +22,17 @@ class CheckFailure(Exception):
         super().__init__(f"{link}: {message}")
         self.link = link
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # a failure found in a worker process (``--jobs``) arrives with its link and message
+        return _restore_failure, (type(self), self.link, str(self))
+
+
+def _restore_failure(cls: type[CheckFailure], link: str, text: str) -> CheckFailure:
+    exc = Exception.__new__(cls)
+    Exception.__init__(exc, text)
+    exc.link = link
+    return exc
+
 
 #: (exit 2), never a long computation. Real certificates stay far inside them.
 MAX_DIGITS = 400          #: digits in one number (mantissa, or numerator/denominator of "p/q")

@@ -28,6 +28,8 @@ from verify.cli.common import (
     EXIT_STDOUT_CLOSED,
     Parser,
     Progress,
+    add_parallel_options,
+    parallel_engine,
     add_allow_pickle,
     command,
     emit_json,
@@ -156,11 +158,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             from verify.errors import InputError
 
             raise InputError(f"{out_dir}: --out: expected a folder")
-    res = run_sweep(args.model, args.widths, depths=args.depths, config=args.config, gain_name=args.gain,
-                    seed=args.seed, reference=not args.no_reference, out_dir=out_dir,
-                    train_options={"mse_steps": args.mse_steps, "minimax_steps": args.minimax_steps,
-                                   "restarts": args.restarts, "refit": args.refit, "jobs": _jobs(args)},
-                    progress=None if args.json else (lambda line: print(line, file=sys.stderr)))
+    with parallel_engine(args) as engine:
+        res = run_sweep(args.model, args.widths, depths=args.depths, config=args.config, gain_name=args.gain,
+                        seed=args.seed, reference=not args.no_reference, out_dir=out_dir,
+                        train_options={"mse_steps": args.mse_steps, "minimax_steps": args.minimax_steps,
+                                       "restarts": args.restarts, "refit": args.refit, "jobs": _jobs(args)},
+                        progress=None if args.json else (lambda line: print(line, file=sys.stderr)), engine=engine)
     if args.json:
         _emit(res.to_dict())
     else:
@@ -315,7 +318,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        result = check_file(args.certificate)
+        result = check_file(args.certificate, jobs=args.jobs)
     except CheckFailure as exc:
         if exc.link == "structure":  # not readable as a certificate: one line on stderr, exit 2
             msg = str(exc).removeprefix("structure: ")
@@ -359,18 +362,26 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from verify.certify.pipeline import certify_model
 
     out = check_output_file(args.out, option="--out") if args.out is not None else None
-    bar = Progress("certifying")
-    if args.method == "direct":
-        from verify.certify.direct import certify_direct_model
+    if args.method == "direct" and args.network:
         from verify.errors import InputError
 
-        if args.network:
-            raise InputError("--network: the direct method certifies phi_u itself and takes no network")
-        outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain)
-    else:
-        outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
-                                epsilon_rule=args.epsilon_rule, progress=lambda stage, f: bar(f))
-    bar.close()
+        raise InputError("--network: the direct method certifies phi_u itself and takes no network")
+    if args.rel_tol is not None and (args.method != "direct" or not args.rel_tol < 1):
+        from verify.errors import InputError
+
+        raise InputError("--rel-tol: applies to --method direct, and must be below 1" if args.method == "direct"
+                         else "--rel-tol: applies to --method direct only")
+    with parallel_engine(args) as engine:
+        bar = Progress("certifying")
+        if args.method == "direct":
+            from verify.certify.direct import certify_direct_model
+
+            outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain, engine=engine,
+                                           rel_tol=1e-3 if args.rel_tol is None else args.rel_tol)
+        else:
+            outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
+                                    epsilon_rule=args.epsilon_rule, progress=lambda stage, f: bar(f), engine=engine)
+        bar.close()
     if out is not None:
         write_certificate(outcome.certificate, out)
     if args.json:
@@ -455,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-reference", action="store_true", help="skip the direct route's reference level")
     sw.add_argument("--out", help="folder for the networks, certificates, sweep.json and sweep.png")
     sw.add_argument("--json", action="store_true")
+    add_parallel_options(sw)
     sw.set_defaults(func=cmd_sweep)
 
     lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
@@ -472,6 +484,9 @@ def build_parser() -> argparse.ArgumentParser:
     ck = sub.add_parser("check", help="the independent exact checker: exit 0 only if every link holds")
     ck.add_argument("certificate", help="certificate JSON file")
     ck.add_argument("--json", action="store_true")
+    ck.add_argument("--jobs", type=int_in(1, 256), default=1,
+                    help="worker processes checking the leaves of large proof trees (default 1; the verdict "
+                         "does not depend on it)")
     ck.set_defaults(func=cmd_check)
 
     ce = sub.add_parser("certify", help="Procedure 1 plus the second pass; writes a certificate")
@@ -486,8 +501,12 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--epsilon-rule", choices=["second", "first"], default="second",
                     help="leaves of the error-bound tree: second = first-order leaves where they suffice, else "
                          "second-order kink-aware ones (default); first = first-order only (certificates before 2026-12)")
+    ce.add_argument("--rel-tol", type=positive_float, default=None, metavar="R",
+                    help="--method direct: target relative gap between the certified and the refuted level "
+                         "(default 1e-3; below 1, smaller is tighter and slower)")
     ce.add_argument("--out", help="certificate file to write")
     ce.add_argument("--json", action="store_true")
+    add_parallel_options(ce)
     ce.set_defaults(func=cmd_certify)
 
     from verify.cli.simulate import add_simulate_parser

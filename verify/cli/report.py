@@ -109,6 +109,9 @@ def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
                                                     "written beside it as certificate.json) and audit.json")
     add_allow_pickle(a)
     a.add_argument("--json", action="store_true", help="print one JSON object")
+    from verify.cli.common import add_parallel_options
+
+    add_parallel_options(a)
     a.set_defaults(func=cmd_audit)
     return a
 
@@ -130,8 +133,11 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
     if args.report:
         check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
-    res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
-                        gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle)
+    from verify.cli.common import parallel_engine
+
+    with parallel_engine(args) as engine:
+        res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
+                            gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle, engine=engine)
     out = res.to_dict()
     if args.report:
         out["report"] = _write_audit_report(res, out, args)

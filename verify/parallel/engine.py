@@ -292,6 +292,10 @@ class InProcess(Engine):
         return out
 
 
+#: Dask settings of the local cluster's workers (a remote cluster's workers are configured by whoever
+#: starts them: ``dask worker --nthreads 1``, and ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``).
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
 #: A local cluster is started for the first map estimated at this many seconds or more; smaller
 #: ones run in process (no start-up, no transfer): the answer is the same either way.
 START_ABOVE_SECONDS = 0.5
@@ -349,6 +353,7 @@ class DaskEngine(Engine):
         from distributed import Client
 
         _quiet_dask()
+        _probe(self._address, self._timeout)
         try:
             self._client = Client(self._address, timeout=self._timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
@@ -366,6 +371,11 @@ class DaskEngine(Engine):
 
                 _quiet_dask()
                 t0 = time.perf_counter()
+                import dask
+
+                # the workers' statistical profiler samples the task thread every 10 ms and takes
+                # the GIL to do it: measured 1.3-1.6x slower tasks with it on
+                dask.config.set(WORKER_CONFIG)
                 self._cluster = LocalCluster(n_workers=self._n, threads_per_worker=1, processes=True,
                                              dashboard_address=":0", worker_dashboard_address=None,
                                              silence_logs=logging.CRITICAL)
@@ -389,6 +399,11 @@ class DaskEngine(Engine):
         with contextlib.suppress(Exception):
             if cluster is not None:
                 cluster.close()
+
+    @property
+    def local(self) -> bool:
+        """Whether the workers are a local cluster started by this engine (``workers=N``)."""
+        return self._address is None
 
     def worker_pids(self) -> list[int]:
         """Process ids of the workers (for tests that kill one)."""
@@ -508,6 +523,30 @@ class DaskEngine(Engine):
 
 def _run_one(task: Callable[[Any, Any], Any], context: Shared[Any], root: bytes) -> bytes:
     return pickle.dumps(task(context.value, pickle.loads(root)), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Fail at once on a TCP address where nothing listens (Dask's client would retry until its
+    timeout): one line, exit 2."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if "://" not in address:
+        address = "tcp://" + address
+    parts = urlsplit(address)
+    if parts.scheme not in ("tcp", "tls"):
+        return  # other transports (inproc, ucx): Dask's own connection attempt decides
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise InputError(f"--scheduler {address}: not a scheduler address ({exc})") from None
+    if not host or port is None:
+        raise InputError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise InputError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc.strerror or exc})") from None
 
 
 def _first_line(exc: BaseException) -> str:
