@@ -38,13 +38,13 @@ sys.path.insert(0, str(ROOT))
 VERIFY = str(ROOT / ".venv" / "bin" / "verify")
 
 
-def _timed(cmd: list[str]) -> tuple[float, str]:
+def _timed(cmd: list[str]) -> tuple[float, str, str]:
     t = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     dt = time.perf_counter() - t
     if p.returncode not in (0, 3):
         raise SystemExit(f"{' '.join(cmd)}: exit {p.returncode}: {p.stderr.strip()[-400:]}")
-    return dt, p.stdout
+    return dt, p.stdout, p.stderr
 
 
 def _stage_times(stdout: str) -> str:
@@ -54,15 +54,17 @@ def _stage_times(stdout: str) -> str:
 
 def certify_case(name: str, args: list[str], workers: int, tmp: Path) -> dict[str, Any]:
     a, b = tmp / f"{name}_local.json", tmp / f"{name}_workers.json"
-    t_local, out_local = _timed([VERIFY, "certify", *args, "--out", str(a)])
-    t_par, out_par = _timed([VERIFY, "certify", *args, "--out", str(b), "--workers", str(workers)])
+    t_local, out_local, _ = _timed([VERIFY, "certify", *args, "--out", str(a)])
+    t_par, out_par, err_par = _timed([VERIFY, "-v", "certify", *args, "--out", str(b), "--workers", str(workers)])
+    tasks = re.findall(r"dask LocalCluster.*tasks in.*", err_par)
     row = {"case": name, "command": "verify certify " + " ".join(args), "in_process_s": t_local,
            f"workers_{workers}_s": t_par, "speedup": t_local / t_par, "extra_s": t_par - t_local,
            "identical": filecmp.cmp(a, b, shallow=False),
-           "stages_in_process": _stage_times(out_local), "stages_workers": _stage_times(out_par)}
+           "stages_in_process": _stage_times(out_local), "stages_workers": _stage_times(out_par),
+           "tasks": tasks[-1] if tasks else "no cluster started"}
     print(f"{name}: in process {t_local:.2f} s, --workers {workers} {t_par:.2f} s, speed-up {t_local / t_par:.2f}, "
           f"extra {t_par - t_local:+.2f} s, certificates identical: {row['identical']}")
-    print(f"  in process: {row['stages_in_process']}\n  workers:    {row['stages_workers']}")
+    print(f"  in process: {row['stages_in_process']}\n  workers:    {row['stages_workers']}\n  {row['tasks']}")
     return row
 
 
@@ -96,8 +98,8 @@ def t_local_div(a: float, b: float) -> float:
 
 
 def check_case(cert: str, workers: int) -> dict[str, Any]:
-    t1, o1 = _timed([VERIFY, "check", cert, "--jobs", "1"])
-    tn, on = _timed([VERIFY, "check", cert, "--jobs", str(workers)])
+    t1, o1, _ = _timed([VERIFY, "check", cert, "--jobs", "1"])
+    tn, on, _ = _timed([VERIFY, "check", cert, "--jobs", str(workers)])
     same = o1.splitlines()[0].split(" in ")[0] == on.splitlines()[0].split(" in ")[0]
     print(f"check {cert}: --jobs 1 {t1:.2f} s, --jobs {workers} {tn:.2f} s, speed-up {t1 / tn:.2f}, same verdict: {same}")
     return {"case": "check", "certificate": cert, "jobs_1_s": t1, f"jobs_{workers}_s": tn, "speedup": t1 / tn,

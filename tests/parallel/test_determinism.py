@@ -131,3 +131,19 @@ def test_in_process_engine_is_the_default():
     a = certify_epsilon(model, net)
     b = certify_epsilon(model, net, engine=InProcess())
     assert a.tree == b.tree and a.epsilon == b.epsilon
+
+
+def test_direct_route_over_its_budget_is_the_same_on_every_engine(two):
+    """Beyond max_boxes splits the direct route builds its tree best first within the budget: the
+    same on every engine, and a sound (replayable) level."""
+    from verify.direct import direct_level, ray_cast_limit, replay_direct_tree
+    from verify.gains import load_model_and_gain
+
+    model, gain = load_model_and_gain("quad1d", gain_name="paper_clf")
+    ray = ray_cast_limit(model, gain)
+    base = direct_level(model, gain, rel_tol=1e-2, ray=ray, max_boxes=300)
+    got = direct_level(model, gain, rel_tol=1e-2, ray=ray, max_boxes=300, engine=two)
+    assert not base.converged and base.boxes <= 300
+    assert (got.tree, got.leaf_kinds, got.certified_level, got.boxes) == (base.tree, base.leaf_kinds, base.certified_level, base.boxes)
+    assert 0 < base.certified_level < ray.limit
+    replay_direct_tree(model, gain, base.certified_level, base.root_lower, base.root_upper, base.tree, base.leaf_kinds)

@@ -3,12 +3,17 @@ r"""The largest level certified directly on phi_u (:func:`direct_level`).
 It first casts rays (:func:`verify.direct.raycast.ray_cast_limit`) for a refuted level, then
 
 ``best_first`` (default)
-    one branch and bound over the root box of the refuted level, with open boxes ordered by their
-    rigorous lower bound :math:`L(B)` of :math:`z'Pz`. Every box with :math:`L(B) \le c` is resolved
-    (inside, or split), so at any time every level below the smallest open :math:`L(B)` is proven,
-    with the tree of the current leaves (open ones are ``outside`` for such a level). Probed
-    counterexamples lower the refuted level. It stops when the relative gap between the two is at
-    most ``rel_tol``.
+    one branch and bound over the root box of the refuted level ``c``: every box whose rigorous
+    lower bound :math:`L(B)` of :math:`z'Pz` is below the target :math:`c (1 - \text{rel\_tol})` is
+    resolved (inside, or split), so every level below the smallest :math:`L(B)` of the leaves that
+    are not inside is proven, with the tree of the leaves (the others are ``outside`` for such a
+    level). Boxes are independent given ``c``, so the tree is explored depth first by pieces on
+    any engine (:meth:`verify.parallel.Engine.explore`), the same tree on every one; probed
+    counterexamples lower the refuted level at the end. This is the tree of a best-first search
+    ordered by :math:`L(B)` whenever no counterexample lowers ``c`` on the way (the ray cast's
+    refuting point is almost always the final one). A tree of more than ``max_boxes`` splits is
+    instead built best first within that budget, in rounds of :data:`DIRECT_BATCH` boxes
+    (smallest bounds first, counterexamples applied as they come).
 ``bisection``
     bisection on the level, one fixed-level branch and bound
     (:func:`verify.direct.fixed.branch_and_bound`) per step.
@@ -25,15 +30,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from verify.direct.enclosure import DirectProblem, lower_below
 from verify.direct.fixed import DIRECT_MAX_BOXES, branch_and_bound, split_dimension
 from verify.direct.raycast import RAY_DIRECTIONS, ray_cast_limit, refuting_point
 from verify.direct.results import Counterexample, DirectCheck, DirectResult, RayCastResult
-from verify.errors import InputError, Verdict
-from verify.parallel import Engine, InProcess, Shared
+from verify.errors import InputError, SolverError, Verdict
+from verify.parallel import HOLE, Engine, InProcess, Shared, split_forest
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -172,6 +177,101 @@ def _best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes:
     return cert, cx, boxes, nodes, rlo, rhi
 
 
+#: Entries (nodes) of one piece of the direct tree on a parallel engine (about 500 boxes,
+#: 0.3 s); in process the tree is one piece.
+DIRECT_PIECE = 1000
+
+
+def _explore(D: DirectProblem, item: tuple[tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray], float, float, float, np.ndarray]
+             ) -> tuple[list[Any], list[Any]]:
+    """The subtrees of a forest of boxes with every box below ``target`` resolved, depth first,
+    against the fixed refuted level ``c_ref`` (:func:`_resolve`); at most ``budget`` entries, the
+    rest as holes, each a forest (:meth:`verify.parallel.Engine.explore`). Entries: ``(k, cx)`` for a split along ``k``,
+    ``("inside", L, None)``, ``("outside", L, None)`` (not below the target) and ``("stuck", L, cx)``
+    (below it but cannot be split), with ``cx`` the box's best counterexample or None."""
+    forest, budget, c_ref, target, root_w = item
+    out: list[Any] = []
+    stack = forest[::-1]
+    while stack:
+        if len(out) >= budget:
+            holes = split_forest(stack[::-1])
+            out += [HOLE] * len(holes)
+            return out, [(h, budget, c_ref, target, root_w) for h in holes]
+        lo, hi, L, z0, depth = stack.pop()
+        if L >= target:
+            out.append(("outside", L, None))
+            continue
+        kind, cx, k, kids = _resolve(D, (lo, hi, z0, depth, c_ref, root_w))
+        if kind == "inside":
+            out.append(("inside", L, None))
+            continue
+        if kind == "open":
+            out.append(("stuck", L, cx))
+            continue
+        out.append((k, cx))
+        m = 0.5 * (lo[k] + hi[k])
+        d2 = depth.copy()
+        d2[k] += 1
+        hi_l = hi.copy()
+        hi_l[k] = m
+        lo_r = lo.copy()
+        lo_r[k] = m
+        (La, za), (Lb, zb) = kids
+        stack.append((lo_r, hi, Lb, zb, d2))
+        stack.append((lo, hi_l, La, za, d2))
+    return out, []
+
+
+def _run_depth_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
+                     progress: Callable[[float], None] | None, engine: Engine, shared: Shared[DirectProblem],
+                     ) -> tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]:
+    """Every box whose bound is below ``c (1 - rel_tol)`` resolved, for the ray cast's refuted
+    level ``c``, explored by pieces on the engine: the tree the best-first search builds when no
+    counterexample lowers ``c`` on the way. Beyond ``max_boxes`` splits, the best-first rounds
+    within that budget (:func:`_best_first`)."""
+    c_ref = cx.q
+    rlo, rhi = D.root_box(c_ref)
+    root_w = rhi - rlo
+    L0, z00 = _qmin(D, rlo, rhi)
+    target = c_ref * (1.0 - rel_tol)
+    limit = 2 * max_boxes + 1  # entries of a binary tree with max_boxes splits
+    root = ([(rlo, rhi, L0, z00, np.zeros(D.n, dtype=int))], limit + 1, c_ref, target, root_w)
+    entries: list[Any] | None
+    if isinstance(engine, InProcess):
+        entries, holes = _explore(D, root)
+        if holes:
+            entries = None
+    else:
+        try:
+            entries = engine.explore(_explore, shared, [(root[0], DIRECT_PIECE, *root[2:])], limit=limit,
+                                     progress=None if progress is None else (lambda d, t: progress(min(0.99, d / max(t, 1)))))[0]
+        except SolverError:
+            entries = None
+    if entries is None:  # over the budget: the best-first rounds choose which boxes it buys
+        logger.debug("direct: more than %d splits below the target; best-first within the budget", max_boxes)
+        return _run_best_first(D, cx, rel_tol, max_boxes, progress, engine, shared)
+    tree: list[int] = []
+    kinds: list[str] = []
+    boxes = 0
+    cert = math.inf
+    for e in entries:
+        c2 = e[1] if isinstance(e[0], int) else e[2]
+        if c2 is not None and c2.q < cx.q:
+            cx = c2
+            logger.debug("direct: counterexample at level %.10g", cx.q)
+        if isinstance(e[0], int):
+            tree.append(e[0])
+            boxes += 1
+            continue
+        tree.append(-1)
+        kinds.append("inside" if e[0] == "inside" else "outside")
+        boxes += e[0] != "outside"
+        if e[0] != "inside":
+            cert = min(cert, e[1])
+    cert = min(cert, math.nextafter(cx.q, -math.inf))
+    return cert, cx, boxes, tree, kinds, rlo, rhi
+
+
 def _serialise(nodes: list[_Node]) -> tuple[list[int], list[str]]:
     tree: list[int] = []
     kinds: list[str] = []
@@ -288,6 +388,6 @@ def _run_bisection(D: DirectProblem, cx: Counterexample, rel_tol: float, max_box
 
 
 _METHODS: dict[str, Callable[..., tuple[float, Counterexample, int, list[int], list[str], np.ndarray, np.ndarray]]] = {
-    "best_first": _run_best_first,
+    "best_first": _run_depth_first,
     "bisection": _run_bisection,
 }

@@ -417,13 +417,19 @@ def certify_epsilon(
     n_float = 0
     budget_hit = False
 
+    steer_cost = [_STEER_COST]  # seconds per box of the last round run in process
+
     def evaluate(lev_: np.ndarray, idx_: np.ndarray, node_: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Float bounds of boxes (:func:`_steer`, in pieces on the engine); the proposed
         second-order leaves are recorded on the tree."""
         flo, fhi = tree.floats(lev_, idx_)
-        parts = eng.pieces(flo.shape[0], _STEER_COST)
+        t = time.perf_counter()
+        cost = steer_cost[0]
+        parts = eng.pieces(flo.shape[0], cost)
         res = eng.map(_steer, shared, [(flo[p:q], fhi[p:q], T) for p, q in parts],
-                      cost=_STEER_COST * flo.shape[0] / len(parts))
+                      cost=cost * flo.shape[0] / len(parts))
+        if len(parts) == 1:  # measured in process: where the next rounds run (never what they compute)
+            steer_cost[0] = max(_STEER_COST, (time.perf_counter() - t) / max(flo.shape[0], 1))
         for (p, _), (_, _, _, proposals) in zip(parts, res):
             for k, leaf in proposals.items():
                 tree.taylor[int(node_[p + k])] = leaf

@@ -32,7 +32,7 @@ import numpy as np
 
 from verify.errors import SolverError
 from verify.level.problem import LevelProblem
-from verify.parallel import HOLE, Engine, InProcess, Shared
+from verify.parallel import HOLE, Engine, InProcess, Shared, split_forest
 from verify.parallel.engine import is_hole as _is_hole
 
 log = logging.getLogger(__name__)
@@ -143,19 +143,19 @@ class _Setup:
 _Node = tuple[list[np.ndarray], list[float], dict[tuple[int, int], bool]]
 
 
-def _explore(S: _Setup, item: tuple[_Node, float]) -> tuple[list[Any], list[tuple[_Node, float]]]:
-    """Pre-order nodes of the subtree at a node (rows, rhs, fixed), at most ``budget`` of them; the
-    subtrees left unexplored come back as holes (:meth:`verify.parallel.Engine.explore`). A piece
-    that cannot be closed ends with a ``{"error": ...}`` entry (raised by the caller, first in
-    pre-order)."""
-    root, budget = item
+def _explore(S: _Setup, item: tuple[list[_Node], float]) -> tuple[list[Any], list[tuple[list[_Node], float]]]:
+    """Pre-order nodes of the subtrees of a forest of nodes (rows, rhs, fixed), at most ``budget``
+    of them; what is left unexplored comes back as holes, each a forest
+    (:meth:`verify.parallel.Engine.explore`). A piece that cannot be closed ends with an
+    ``{"error": ...}`` entry (raised by the caller, first in pre-order)."""
+    forest, budget = item
     problem, level, Pinv, n, widths = S.problem, S.level, S.Pinv, S.n, S.widths
     beta = problem.bound
     out: list[Any] = []
-    stack: list[_Node] = [root]
+    stack: list[_Node] = forest[::-1]
     while stack:
         if len(out) >= budget:
-            holes = stack[::-1]
+            holes = split_forest(stack[::-1])
             out += [HOLE] * len(holes)
             return out, [(h, budget) for h in holes]
         rows, rhs, fixed = stack.pop()
@@ -234,12 +234,12 @@ def build_inclusion_tree(
 
     root: _Node = ([], [], {})
     if isinstance(eng, InProcess):  # one piece, stopped where the node budget ends
-        entries, _ = _explore(setup, (root, max_nodes))
+        entries, _ = _explore(setup, ([root], max_nodes))
     else:
         # the pre-order count decides, as in process; a run that explores four times the budget
         # (pieces after an unclosable one are explored too) gives up
         try:
-            entries = eng.explore(_explore, shared, [(root, PIECE_NODES)], progress=step, limit=4 * max_nodes)[0]
+            entries = eng.explore(_explore, shared, [([root], PIECE_NODES)], progress=step, limit=4 * max_nodes)[0]
         except SolverError:
             raise SolverError(f"inclusion proof: more than {max_nodes} nodes; giving up (inconclusive)") from None
     nodes: list[dict[str, Any]] = []

@@ -53,6 +53,7 @@ __all__ = [
     "Shared",
     "chunked",
     "open_engine",
+    "split_forest",
 ]
 
 logger = logging.getLogger(__name__)
@@ -250,6 +251,16 @@ class Engine:
 HOLE = "\x00hole"
 
 
+def split_forest(rest: list[T]) -> list[list[T]]:
+    """The unexplored subtrees of a piece (in pre-order) as at most two forests: the ones next in
+    pre-order (near the leaves, small) and the rest (near the root, large), so that every piece
+    is a budget's worth of work and large subtrees keep being shared out."""
+    if len(rest) <= 1:
+        return [rest]
+    h = len(rest) // 2
+    return [rest[:h], rest[h:]]
+
+
 def is_hole(e: Any) -> bool:
     """Whether a pre-order entry is a :data:`HOLE`."""
     return isinstance(e, str) and e == HOLE  # equality: a pickled copy is another object
@@ -340,6 +351,8 @@ class DaskEngine(Engine):
         self._address = scheduler
         self._eager = eager
         self._timeout = timeout
+        #: What went where: maps kept in process, maps and tasks sent, tree pieces sent.
+        self.stats = {"local_maps": 0, "maps": 0, "tasks": 0, "pieces": 0}
         self._client: Any = None
         self._cluster: Any = None
         self._lock = threading.Lock()
@@ -393,6 +406,10 @@ class DaskEngine(Engine):
         with self._lock:
             client, cluster = self._client, self._cluster
             self._client = self._cluster = None
+        if client is not None:
+            st = self.stats
+            logger.info("%s: %d tasks in %d maps, %d tree pieces; %d small maps kept in process",
+                        self.name, st["tasks"], st["maps"], st["pieces"], st["local_maps"])
         with contextlib.suppress(Exception):
             if client is not None:
                 client.close()
@@ -445,10 +462,13 @@ class DaskEngine(Engine):
         if total == 0:
             return []
         if cost is not None and self._local(cost * total):
+            self.stats["local_maps"] += 1
             return InProcess().map(task, context, items, progress=progress)
         client = self.client
         n = self._chunks(total, math.inf if cost is None else cost * total)
         chunks = chunked(items, -(-total // n))
+        self.stats["maps"] += 1
+        self.stats["tasks"] += len(chunks)
         from distributed import as_completed
 
         futures = [client.submit(_run_chunk, task, context, pickle.dumps(list(ch), protocol=pickle.HIGHEST_PROTOCOL), pure=False)
@@ -496,6 +516,7 @@ class DaskEngine(Engine):
         owner: dict[str, int] = {}
 
         def submit(pid: int, root: T) -> Any:
+            self.stats["pieces"] += 1
             fut = client.submit(_run_one, task, context, pickle.dumps(root, protocol=pickle.HIGHEST_PROTOCOL), pure=False)
             owner[fut.key] = pid
             return fut
