@@ -31,7 +31,8 @@ def test_proofs_exist() -> None:
 @pytest.mark.parametrize("path", CERTS + LEGACY, ids=[str(p.relative_to(ROOT / "proofs")) for p in CERTS + LEGACY])
 def test_certificate_checks(path: Path) -> None:
     cert = json.loads(path.read_text())
-    res = check_file(str(path))
+    # two processes for the large ones (the verdict does not depend on it: tests/check/test_jobs.py)
+    res = check_file(str(path), jobs=2)
     assert res["status"] == cert["status"]
     if cert["status"] == "verified":
         assert res["checked"]

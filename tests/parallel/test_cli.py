@@ -43,13 +43,13 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory):
             c.wait_for_workers(1, timeout=60)
         yield address
     finally:
-        for p in reversed(procs):
+        for p in reversed(procs):  # the worker first (its nanny stops its process), then the scheduler
             p.terminate()
-        for p in procs:
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=10)
             except subprocess.TimeoutExpired:  # pragma: no cover
                 p.kill()
+                p.wait(timeout=10)
         log.close()
 
 

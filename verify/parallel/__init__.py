@@ -2,6 +2,6 @@
 running one (:mod:`verify.parallel.engine`). It imports nothing of the toolkit but its errors, and
 Dask only when a Dask engine is asked for."""
 
-from verify.parallel.engine import HOLE, DaskEngine, Engine, InProcess, Shared, chunked, open_engine, split_forest
+from verify.parallel.engine import HOLE, DaskEngine, Engine, InProcess, Pending, Shared, chunked, open_engine, split_forest
 
-__all__ = ["HOLE", "DaskEngine", "Engine", "InProcess", "Shared", "chunked", "open_engine", "split_forest"]
+__all__ = ["HOLE", "DaskEngine", "Engine", "InProcess", "Pending", "Shared", "chunked", "open_engine", "split_forest"]

@@ -48,6 +48,7 @@ from verify.errors import InputError, SolverError, VerifyError
 __all__ = [
     "HOLE",
     "DaskEngine",
+    "Pending",
     "Engine",
     "InProcess",
     "Shared",
@@ -233,6 +234,12 @@ class Engine:
         consecutive ``(start, stop)`` ranges (one range in process)."""
         return [(0, total)] if total else []
 
+    def submit(self, fn: Callable[..., R], *args: Any, **kwargs: Any) -> Pending[R]:
+        """``fn(*args, **kwargs)`` to be collected later with :meth:`Pending.result`: on a worker
+        while the caller goes on if workers are running already, else here, when the result is
+        asked for (so that in process nothing changes order). ``fn`` is module-level and pure."""
+        return Pending(fn, args, kwargs)
+
     def close(self) -> None:
         """Release the workers (idempotent)."""
 
@@ -245,6 +252,27 @@ class Engine:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class Pending(Generic[R]):
+    """A call started by :meth:`Engine.submit`; :meth:`result` waits for it (or runs it here)."""
+
+    def __init__(self, fn: Callable[..., R], args: tuple[Any, ...], kwargs: dict[str, Any], future: Any = None) -> None:
+        self._fn, self._args, self._kwargs, self._future = fn, args, kwargs, future
+
+    def result(self) -> R:
+        """The call's value (its exception, raised here)."""
+        if self._future is None:
+            return self._fn(*self._args, **self._kwargs)
+        try:
+            return pickle.loads(self._future.result())
+        finally:
+            self._future.release()
+
+
+def _run_call(fn: Callable[..., Any], payload: bytes) -> bytes:
+    args, kwargs = pickle.loads(payload)
+    return pickle.dumps(fn(*args, **kwargs), protocol=pickle.HIGHEST_PROTOCOL)
 
 
 #: Marks, in a tree piece's pre-order entries, where an unexplored subtree belongs (:meth:`Engine.explore`).
@@ -451,6 +479,15 @@ class DaskEngine(Engine):
         if math.isfinite(seconds) and not self._eager:
             n = max(min(n, int(seconds / MIN_TASK_SECONDS)), int(seconds / TASK_SECONDS))
         return max(1, min(n, total))
+
+    def submit(self, fn: Callable[..., R], *args: Any, **kwargs: Any) -> Pending[R]:
+        """On a worker if the workers are up (never starting a local cluster for it), else later
+        here (:meth:`Engine.submit`)."""
+        if self._client is None:
+            return Pending(fn, args, kwargs)
+        self.stats["tasks"] += 1
+        payload = pickle.dumps((args, kwargs), protocol=pickle.HIGHEST_PROTOCOL)
+        return Pending(fn, args, kwargs, self._client.submit(_run_call, fn, payload, pure=False))
 
     def _live_workers(self, client: Any) -> int:
         return max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})) or self.workers)
