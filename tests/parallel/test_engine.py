@@ -127,3 +127,20 @@ def test_local_engine_starts_no_cluster_for_small_work():
         assert eng._client is None  # nothing was started
     finally:
         eng.close()
+
+
+def _add(a: int, b: int = 0) -> int:
+    return a + b
+
+
+def test_submit_runs_on_a_running_cluster_or_later_here(cluster):
+    assert cluster.submit(_add, 2, b=3).result() == 5
+    with pytest.raises(ZeroDivisionError):
+        cluster.submit(divmod, 1, 0).result()
+    lazy = InProcess().submit(_add, 1, b=1)
+    assert lazy.result() == 2
+    idle = DaskEngine(workers=2)
+    try:
+        assert idle.submit(_add, 4).result() == 4 and idle._client is None  # no cluster started for it
+    finally:
+        idle.close()

@@ -25,7 +25,7 @@ from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, lev
 from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides, kernel_jobs
 from verify.errors import InputError, SolverError, Verdict
 from verify.gains import load_model_and_gain
-from verify.parallel import Engine, InProcess
+from verify.parallel import Engine
 
 logger = logging.getLogger(__name__)
 
@@ -93,10 +93,6 @@ def certify_model(
                           progress=None if progress is None else (
                               lambda leaves, ub, lb: progress("epsilon", min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
     timings["epsilon"] = time.perf_counter() - t
-    # the second pass's MILP error search needs only epsilon: on a worker, if workers are up,
-    # while the level and the inclusion proof run (collected below, in the same place as in process)
-    es_pending = (engine or InProcess()).submit(search_error_counterexample, model, net, eps.epsilon_float,
-                                                time_limit=20.0 if time_limit is None else time_limit / 4)
     lines.append(f"epsilon certified <= {eps.epsilon} (witness {eps.lower:.6g}, ratio {eps.ratio:.4f}, "
                  f"{eps.leaves} boxes, {eps.status})")
     lo_f, hi_f = model.workspace
@@ -184,7 +180,10 @@ def certify_model(
         status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation}"
         counterexample = {"kind": "inclusion", "point": point_str(np.asarray(search.point)), "violation": search.violation}
     t = time.perf_counter()
-    es = es_pending.result()
+    # not on a worker, although it needs only epsilon: it stops at a time limit, and run beside
+    # the inclusion proof's pieces it would reach that limit where an in-process run does not
+    # (measured: 15 s in process, capped at 20 s on a loaded worker), changing the certificate
+    es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4)
     timings["second_pass_epsilon"] = time.perf_counter() - t
     sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
     if es.status == "inconclusive" and "time limit" in es.reason:
