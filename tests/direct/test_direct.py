@@ -101,6 +101,7 @@ def test_certified_level_within_one_percent(result: DirectResult) -> None:
     assert len(result.tree) == 2 * result.leaves - 1  # a complete binary tree
 
 
+@pytest.mark.slow  # 15 s; the shipped proofs/quad1d_direct.json (rel_tol 1e-3) is checked in the default suite
 def test_reaches_one_permille(quad: tuple[FlatModel, Gain], ray: RayCastResult) -> None:
     """What the rigorous search reaches in a test's time: 0.999 of the ray-cast limit (about 20000
     boxes; bench/bench_direct.py measures 1e-4 too)."""

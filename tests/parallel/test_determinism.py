@@ -62,6 +62,7 @@ def test_quad1d_certificate_is_byte_identical_on_every_engine(two, one, small_pi
         assert text(out.certificate) == text(base.certificate), eng.describe()
 
 
+@pytest.mark.slow  # 8 s: the quad1d test above takes the same paths with fewer leaves
 def test_first_order_rule_and_a_bigger_inclusion_tree(two, small_pieces):
     kw: dict[str, Any] = dict(gain_name="paper_clf", epsilon_rule="first", epsilon_target_ratio=1.2)
     base = certify_model("quad1d", **kw)

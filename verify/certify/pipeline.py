@@ -152,7 +152,8 @@ def certify_model(
     for backoff in BACKOFFS:
         level_str = round_decimal(level_val * (1 - backoff), 12, up=False)
         try:
-            tree = build_inclusion_tree(problem, float(Fraction(level_str)), engine=engine)
+            tree = build_inclusion_tree(problem, float(Fraction(level_str)), engine=engine,
+                                        progress=None if progress is None else (lambda f: progress("inclusion proof", f)))
         except ProofError as exc:
             reason = str(exc)
             continue

@@ -380,7 +380,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
                                            rel_tol=1e-3 if args.rel_tol is None else args.rel_tol)
         else:
             outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
-                                    epsilon_rule=args.epsilon_rule, progress=lambda stage, f: bar(f), engine=engine)
+                                    epsilon_rule=args.epsilon_rule, progress=bar.stage, engine=engine)
         bar.close()
     if out is not None:
         write_certificate(outcome.certificate, out)

@@ -214,7 +214,7 @@ class Progress:
     """
 
     def __init__(self, label: str, *, enabled: bool | None = None) -> None:
-        self.label = label
+        self.label = self._base = label
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self._last = -1
 
@@ -237,6 +237,24 @@ class Progress:
         if pct >= 100:
             sys.stderr.write("\n")
         sys.stderr.flush()
+
+    def stage(self, name: str, frac: float) -> None:
+        """Redraw the bar of the stage ``name`` at ``frac``; a new stage ends the previous one's
+        line and starts its own bar (the library's ``progress(stage, fraction)`` callback).
+
+        Parameters
+        ----------
+        name
+            The stage (shown after the label).
+        frac
+            Fraction of the stage done.
+        """
+        label = f"{self._base} ({name})"
+        if label != self.label:
+            if self._last >= 0:  # end the previous stage's line
+                self.close()
+            self.label, self._last = label, -1
+        self(frac)
 
     def close(self) -> None:
         """Complete the bar (100%) and end its line, if it is shown and not yet complete."""
