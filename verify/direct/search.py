@@ -78,10 +78,14 @@ def _direct_problem(model: FlatModel, gain: Gain) -> DirectProblem:
     return DirectProblem(model, gain)
 
 
+_Child = tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]  # lo, hi, depth, L, z0
+
+
 def _resolve(D: DirectProblem, item: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]
-             ) -> tuple[str, Counterexample | None, int, list[tuple[float, np.ndarray]]]:
-    """One box of a round: ``inside``, or its best counterexample below the round's refuted level
-    ``c_ref``, its split dimension and its children's bounds (``k = -1``: cannot be split)."""
+             ) -> tuple[str, Counterexample | None, int, list[_Child]]:
+    """One box: ``inside``, or its best counterexample below the refuted level ``c_ref``, its split
+    dimension and its two children, lower half first, each with its own bound (``k = -1``: cannot
+    be split)."""
     lo, hi, z0, depth, c_ref, root_w = item
     enc, pm, mags = D.box_enclosure(lo, hi)
     if enc is not None and D.inside(enc):
@@ -101,11 +105,14 @@ def _resolve(D: DirectProblem, item: tuple[np.ndarray, np.ndarray, np.ndarray, n
     k = split_dimension(lo, hi, root_w, mags, D.P, D.u_bar, c_ref, depth, max_depth=D.max_depth)
     if k < 0:
         return "open", best, -1, []
+    d2 = depth.copy()
+    d2[k] += 1
     hi_l = hi.copy()
     hi_l[k] = mid[k]
     lo_r = lo.copy()
     lo_r[k] = mid[k]
-    return "split", best, k, [_qmin(D, lo, hi_l), _qmin(D, lo_r, hi)]
+    # the child's own bound (not max with the parent's): a replay recomputes exactly this one
+    return "split", best, k, [(clo, chi, d2, *_qmin(D, clo, chi)) for clo, chi in ((lo, hi_l), (lo_r, hi))]
 
 
 def _best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes: int,
@@ -149,17 +156,9 @@ def _best_first(D: DirectProblem, cx: Counterexample, rel_tol: float, max_boxes:
             if kind == "inside":
                 node.kind = "inside"
                 continue
-            m = 0.5 * (node.lo[k] + node.hi[k])
-            d2 = node.depth.copy()
-            d2[k] += 1
-            hi_l = node.hi.copy()
-            hi_l[k] = m
-            lo_r = node.lo.copy()
-            lo_r[k] = m
             node.split = k
             ids = []
-            for (clo, chi), (Lc, zc) in zip(((node.lo, hi_l), (lo_r, node.hi)), kids):
-                # the child's own bound (not max with the parent's): a replay recomputes exactly this one
+            for clo, chi, d2, Lc, zc in kids:
                 nodes.append(_Node(clo, chi, d2, Lc, zc))
                 ids.append(len(nodes) - 1)
                 heapq.heappush(heap, (Lc, ids[-1]))
@@ -209,16 +208,8 @@ def _explore(D: DirectProblem, item: tuple[tuple[np.ndarray, np.ndarray, float, 
             out.append(("stuck", L, cx))
             continue
         out.append((k, cx))
-        m = 0.5 * (lo[k] + hi[k])
-        d2 = depth.copy()
-        d2[k] += 1
-        hi_l = hi.copy()
-        hi_l[k] = m
-        lo_r = lo.copy()
-        lo_r[k] = m
-        (La, za), (Lb, zb) = kids
-        stack.append((lo_r, hi, Lb, zb, d2))
-        stack.append((lo, hi_l, La, za, d2))
+        for clo, chi, d2, Lc, zc in reversed(kids):  # the lower half on top: explored first
+            stack.append((clo, chi, Lc, zc, d2))
     return out, []
 
 

@@ -41,7 +41,7 @@ import pickle
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
 from verify.errors import InputError, SolverError, VerifyError
 
@@ -223,11 +223,7 @@ class Engine:
 
     def _explore(self, task: Callable[[C, T], Any], context: Shared[C], work: list[tuple[int, T]],
                  record: Callable[[int, Any], list[tuple[int, T]]]) -> None:
-        ctx = context.value
-        queue = list(reversed(work))
-        while queue:
-            pid, root = queue.pop()
-            queue.extend(reversed(record(pid, task(ctx, root))))
+        _explore_here(task, context, work, record)
 
     def pieces(self, total: int, cost: float) -> list[tuple[int, int]]:
         """How to cut ``total`` vectorised items of ``cost`` seconds each into work units:
@@ -528,10 +524,7 @@ class DaskEngine(Engine):
             for f in futures:
                 f.release()
         if errors:
-            exc = errors[min(errors)]
-            if isinstance(exc, (VerifyError, ArithmeticError, ValueError, TypeError)):
-                raise exc
-            raise VerifyError(f"parallel: a task failed on a worker: {_first_line(exc)}") from exc
+            _reraise(errors[min(errors)])
         return [r for part in results for r in part]  # type: ignore[union-attr]
 
     def _explore(self, task: Callable[[C, T], Any], context: Shared[C], work: list[tuple[int, T]],
@@ -539,16 +532,10 @@ class DaskEngine(Engine):
         from distributed import as_completed
 
         # pieces run here until they have taken START_ABOVE_SECONDS: a small tree never reaches the cluster
-        queue = list(reversed(work))
         if self._client is None and not self._eager:
-            ctx = context.value
-            t0 = time.perf_counter()
-            while queue and time.perf_counter() - t0 < START_ABOVE_SECONDS:
-                pid, root = queue.pop()
-                queue.extend(reversed(record(pid, task(ctx, root))))
-            if not queue:
+            work = _explore_here(task, context, work, record, START_ABOVE_SECONDS)
+            if not work:
                 return
-        work = queue[::-1]
         client = self.client
         owner: dict[str, int] = {}
 
@@ -573,10 +560,28 @@ class DaskEngine(Engine):
             for hid, root in record(pid, result):
                 pending.add(submit(hid, root))
         if failures:
-            exc = min(failures, key=lambda f: f[0])[1]
-            if isinstance(exc, (VerifyError, ArithmeticError, ValueError, TypeError)):
-                raise exc
-            raise VerifyError(f"parallel: a task failed on a worker: {_first_line(exc)}") from exc
+            _reraise(min(failures, key=lambda f: f[0])[1])
+
+
+def _explore_here(task: Callable[[C, T], Any], context: Shared[C], work: list[tuple[int, T]],
+                  record: Callable[[int, Any], list[tuple[int, T]]], seconds: float = math.inf) -> list[tuple[int, T]]:
+    """Explore pieces in this process, depth first, until none is left or ``seconds`` have
+    passed; returns the pieces not explored (in ``work``'s order)."""
+    ctx = context.value
+    queue = list(reversed(work))
+    t0 = time.perf_counter()
+    while queue and time.perf_counter() - t0 < seconds:
+        pid, root = queue.pop()
+        queue.extend(reversed(record(pid, task(ctx, root))))
+    return queue[::-1]
+
+
+def _reraise(exc: BaseException) -> NoReturn:
+    """A task's exception in the coordinator: the toolkit's own errors and the builtins that carry a
+    message as they are, anything else (a worker's own failure) as a one-line VerifyError."""
+    if isinstance(exc, (VerifyError, ArithmeticError, ValueError, TypeError)):
+        raise exc
+    raise VerifyError(f"parallel: a task failed on a worker: {_first_line(exc)}") from exc
 
 
 def _run_one(task: Callable[[Any, Any], Any], context: Shared[Any], root: bytes) -> bytes:
