@@ -148,3 +148,24 @@ def test_direct_route_over_its_budget_is_the_same_on_every_engine(two):
     assert (got.tree, got.leaf_kinds, got.certified_level, got.boxes) == (base.tree, base.leaf_kinds, base.certified_level, base.boxes)
     assert 0 < base.certified_level < ray.limit
     replay_direct_tree(model, gain, base.certified_level, base.root_lower, base.root_upper, base.tree, base.leaf_kinds)
+
+
+def test_inflated_level_fails_alike_on_every_engine(two, small_pieces):
+    """A seeded fault: the inclusion tree at 1.5 times the certified level cannot be closed; the
+    distributed exploration reports the same first unclosable piece (pre-order) as in process."""
+    from verify.gains import load_model_and_gain
+    from verify.level import LevelProblem, level_qp
+    from verify.level.proof import ProofError, build_inclusion_tree
+
+    model, gain = load_model_and_gain("quad1d", gain_name="paper_clf")
+    net = load_network(model.network_path, inputs=model.network_inputs)
+    lo, hi = model.workspace
+    pr = LevelProblem(network=net, lower=lo, upper=hi, A=model.A, B=model.B, K=gain.K, P=gain.P, kappa=gain.kappa,
+                      epsilon=0.0023016, u_bar=model.u_bar, u_scale=model.u_scale, model=model.name)
+    bad = 1.5 * level_qp(pr).level
+    messages = []
+    for eng in (None, two):
+        with pytest.raises(ProofError) as exc:
+            build_inclusion_tree(pr, bad, engine=eng)
+        messages.append(str(exc.value))
+    assert messages[0] == messages[1] and "z'Pz" in messages[0]
