@@ -32,6 +32,7 @@ has ``"counterexample": {"point", "error"}``), 2 bad input, 3 undecided within t
 from verify.audit.claim import (
     CLAIM_MAX_LEAVES,
     CLAIM_TIME_LIMIT,
+    ERROR_SEARCH_MAX_BOXES,
     ClaimOutcome,
     decide_claim,
     error_bound_claim,
@@ -42,11 +43,13 @@ from verify.audit.facts import NetworkFacts, network_facts
 from verify.audit.level import LevelOutcome, level_for_gain
 from verify.audit.loading import NETWORK_FORMATS, load_audited_network
 from verify.audit.result import AuditResult
-from verify.audit.run import RANGE_AGREEMENT_RTOL, audit_network
+from verify.audit.run import EPSILON_TARGET_RATIO, RANGE_AGREEMENT_RTOL, audit_network
 
 __all__ = [
     "CLAIM_MAX_LEAVES",
     "CLAIM_TIME_LIMIT",
+    "EPSILON_TARGET_RATIO",
+    "ERROR_SEARCH_MAX_BOXES",
     "NETWORK_FORMATS",
     "RANGE_AGREEMENT_RTOL",
     "AuditResult",

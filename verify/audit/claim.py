@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
@@ -35,11 +35,15 @@ if TYPE_CHECKING:  # pragma: no cover
 CLAIM_TIME_LIMIT = 120.0
 #: Leaf budget of the refined box tree when a claim lies between the witness and the bound.
 CLAIM_MAX_LEAVES = 200_000
+#: Box budget of the MILP counterexample search on a claim
+#: (:func:`verify.epsilon.search_error_counterexample`'s default).
+ERROR_SEARCH_MAX_BOXES = 5000
 
-__all__ = ["CLAIM_MAX_LEAVES", "CLAIM_TIME_LIMIT", "ClaimOutcome", "decide_claim", "error_bound_claim", "kernel_check_epsilon", "parse_claim"]
+__all__ = ["CLAIM_MAX_LEAVES", "CLAIM_TIME_LIMIT", "ERROR_SEARCH_MAX_BOXES", "ClaimOutcome", "decide_claim", "error_bound_claim", "kernel_check_epsilon", "parse_claim"]
 
 
-def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int]) -> int:
+def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree: Sequence[int],
+                         progress: Callable[[int, int], None] | None = None) -> int:
     """Re-check ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` with the trusted kernel
     (:func:`verify.check.check_error_bound`: exact rationals and ``arb``) on the box tree ``tree``
     over the model's workspace. The kernel reads the claim from its JSON text, exactly.
@@ -52,6 +56,9 @@ def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree:
         The bound, an exact decimal string.
     tree
         The pre-order box tree over the workspace.
+    progress
+        Called as ``progress(leaves checked, leaves)`` by the kernel
+        (:func:`verify.check.check_error_bound`); the verdict does not depend on it.
 
     Returns
     -------
@@ -65,7 +72,8 @@ def kernel_check_epsilon(model: FlatModel, net: ReluNetwork, epsilon: str, tree:
     """
     from verify.check import check_error_bound, load_exact
 
-    return check_error_bound(load_exact(json.dumps(error_bound_claim(model, net, epsilon, tree)), "error-bound claim"))
+    doc = load_exact(json.dumps(error_bound_claim(model, net, epsilon, tree)), "error-bound claim")
+    return check_error_bound(doc) if progress is None else check_error_bound(doc, progress=progress)
 
 
 @dataclass(frozen=True)
@@ -125,7 +133,8 @@ def _counterexample(model: FlatModel, net: ReluNetwork, point: Sequence[float], 
             "target": target, "network": out, "inputs": list(net.inputs)}
 
 
-def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kernel: bool) -> dict[str, Any]:
+def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kernel: bool,
+                progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     lo, hi = model.workspace
     tree = decode_box_tree(list(eps.tree), lo, hi)
     proof: dict[str, Any] = {
@@ -141,7 +150,7 @@ def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kerne
     }
     if kernel:
         t = time.perf_counter()
-        leaves = kernel_check_epsilon(model, net, eps.epsilon, eps.tree)
+        leaves = kernel_check_epsilon(model, net, eps.epsilon, eps.tree, progress=progress)
         proof["kernel_checked"] = True
         proof["kernel_seconds"] = time.perf_counter() - t
         proof["kernel_leaves"] = leaves
@@ -149,7 +158,8 @@ def _tree_proof(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, *, kerne
 
 
 def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed: str | float | Fraction, *,
-                 time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, engine: Engine | None = None) -> ClaimOutcome:
+                 time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, engine: Engine | None = None,
+                 progress: Callable[[str, float], None] | None = None) -> ClaimOutcome:
     """Decide ``sup_{Z_w} |phi_u/u_scale - N| <= claimed`` from a certified ``eps``.
 
     The attempts, in order (:mod:`verify.audit.claim`): the certified bound, the witness, a refined
@@ -169,6 +179,12 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
         Re-check a box-tree proof with the trusted kernel.
     engine
         Where a refinement's boxes are evaluated (:mod:`verify.parallel`; default in process).
+    progress
+        Called as ``progress(stage, fraction)``, never decreasing within a stage, for the stages
+        that run: ``"claim: refined epsilon"`` (:class:`verify.epsilon.search.RatioProgress`
+        towards the claim's ratio), ``"claim: kernel check"`` (leaves checked / leaves) and
+        ``"claim: error search"`` (boxes examined / :data:`ERROR_SEARCH_MAX_BOXES`, the search's
+        budget; it may end sooner). It changes nothing decided.
 
     Returns
     -------
@@ -178,6 +194,7 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
     """
     from verify.check import CheckFailure
     from verify.epsilon import certify_epsilon, search_error_counterexample
+    from verify.epsilon.search import RatioProgress
 
     t0 = time.perf_counter()
     c = parse_claim(claimed)
@@ -188,9 +205,14 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
              refined: EpsilonResult | None = None) -> ClaimOutcome:
         return ClaimOutcome(verdict, c_str, cx, proof, reason, refined, time.perf_counter() - t0)
 
+    def stage(name: str) -> Callable[[float], None] | None:
+        return None if progress is None else (lambda f: progress(f"claim: {name}", f))
+
     def proven(e: EpsilonResult, how: str) -> ClaimOutcome:
+        report = stage("kernel check")
         try:
-            proof = _tree_proof(model, net, e, kernel=kernel)
+            proof = _tree_proof(model, net, e, kernel=kernel,
+                                progress=None if report is None else (lambda done, total: report(done / total if total else 1.0)))
         except CheckFailure as exc:  # pragma: no cover - the producer and the kernel disagree
             return done(Verdict.INCONCLUSIVE, f"the kernel rejects the box tree of epsilon {e.epsilon}: {exc}")
         return done(Verdict.VERIFIED, f"{how}: the box tree ({e.leaves} boxes) proves epsilon <= {e.epsilon} <= {c_str}",
@@ -207,8 +229,12 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
     ratio = float(c) / eps.lower if eps.lower > 0 else math.inf
     if ratio > 1 + 1e-7:
         budget = max(1e-3, 0.5 * (deadline - time.perf_counter()))
-        refined = certify_epsilon(model, net, target_ratio=min(ratio, 1e6), max_leaves=CLAIM_MAX_LEAVES,
-                                  time_limit=budget, engine=engine)
+        target = min(ratio, 1e6)
+        report_eps = stage("refined epsilon")
+        measure = RatioProgress(target)
+        refined = certify_epsilon(model, net, target_ratio=target, max_leaves=CLAIM_MAX_LEAVES,
+                                  time_limit=budget, engine=engine,
+                                  progress=None if report_eps is None else (lambda n, up, low: report_eps(measure(n, up, low))))
         if Fraction(refined.epsilon) <= c:
             return proven(refined, "refined bound")
         if Fraction(refined.lower) > c:
@@ -222,7 +248,10 @@ def decide_claim(model: FlatModel, net: ReluNetwork, eps: EpsilonResult, claimed
     if remaining <= 0:
         return done(Verdict.INCONCLUSIVE, f"time limit reached between the witness error {lower:.9g} and the certified "
                     f"bound {best.epsilon}", refined=refined)
-    search = search_error_counterexample(model, net, c_str, time_limit=remaining)
+    report_search = stage("error search")
+    search = search_error_counterexample(model, net, c_str, time_limit=remaining, max_boxes=ERROR_SEARCH_MAX_BOXES,
+                                         progress=None if report_search is None else (
+                                             lambda boxes, top, best: report_search(boxes / ERROR_SEARCH_MAX_BOXES)))
     if search.status == "refuted" and search.point is not None:
         cx = _counterexample(model, net, search.point, c)
         if cx is not None:

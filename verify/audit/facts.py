@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -104,8 +104,14 @@ class NetworkFacts:
 
 
 def network_facts(net: ReluNetwork, lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray,
-                  *, regions: Sequence[Region] | None = None) -> NetworkFacts:
+                  *, regions: Sequence[Region] | None = None,
+                  progress: Callable[[float], None] | None = None) -> NetworkFacts:
     """Regions, stable neurons, exact Lipschitz constant and vertex range of ``net`` over a box.
+
+    ``progress``, when given (and ``regions`` is not), is called as ``progress(fraction)`` while
+    the regions are enumerated: ``(k + cells done / cells of layer k) / hidden layers`` after each
+    cell of hidden layer ``k`` (0-based) is subdivided, never decreasing, then 1.0. It changes
+    nothing computed.
 
     A neuron is stable when its phase is the same on every full-dimensional region (a neuron whose
     pre-activation is identically zero on a region counts as inactive there, the contract's
@@ -119,7 +125,11 @@ def network_facts(net: ReluNetwork, lower: Sequence[float] | np.ndarray, upper: 
     from verify.regions import enumerate_regions
 
     t0 = time.perf_counter()
-    regs = list(enumerate_regions(net, lower, upper) if regions is None else regions)
+    layers = max(1, len(net.hidden_sizes))
+    report = None if progress is None else (lambda k, done, total: progress((k + done / max(total, 1)) / layers))
+    regs = list(enumerate_regions(net, lower, upper, progress=report) if regions is None else regions)
+    if progress is not None and regions is None:
+        progress(1.0)
     if not regs:
         raise InputError("workspace: the box has an empty interior (no full-dimensional region)")
     pats = np.array([r.pattern for r in regs], dtype=bool)

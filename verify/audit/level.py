@@ -6,7 +6,7 @@ tightness."""
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -78,7 +78,7 @@ class LevelOutcome:
 
 
 def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, network_path: Path,
-                    model: FlatModel) -> tuple[LevelOutcome, Gain]:
+                    model: FlatModel, progress: Callable[[str, float], None] | None = None) -> tuple[LevelOutcome, Gain]:
     """The certified level of ``verify certify`` for a gain preset, and its tightness ratio.
 
     Parameters
@@ -93,6 +93,10 @@ def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, ne
         The audited network file.
     model
         The loaded model (its folder holds ``gains.toml``).
+    progress
+        Called as ``progress(stage, fraction)``: ``"level: STAGE"`` for each stage of
+        :func:`verify.certify.pipeline.certify_model`, then ``"level: ray cast"`` (0, then 1). It
+        changes nothing computed.
 
     Returns
     -------
@@ -113,12 +117,15 @@ def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, ne
     gain = load_gain(model.folder, gain_name, model.A, model.B) if model.folder is not None else None
     if gain is None:
         raise InputError(f"--gain: the model {model.name} has no folder with gains.toml")
-    outcome = certify_model(str(model_arg), config=config, gain_name=gain_name, network_path=str(network_path))
+    outcome = certify_model(str(model_arg), config=config, gain_name=gain_name, network_path=str(network_path),
+                            progress=None if progress is None else (lambda stage, f: progress(f"level: {stage}", f)))
     cert = outcome.certificate
     status = outcome.status.value
     level = float(Fraction(cert["level"])) if status == "verified" else None
     limit = ratio = ray = None
     reason = cert.get("reason")
+    if progress is not None:
+        progress("level: ray cast", 0.0)
     try:
         ray = ray_cast_limit(model, gain)
         limit = ray.limit
@@ -126,6 +133,8 @@ def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, ne
             ratio = level / limit
     except VerifyError as exc:
         reason = (reason + "; " if reason else "") + f"ray cast: {str(exc).splitlines()[0]}"
+    if progress is not None:
+        progress("level: ray cast", 1.0)
     summary = cert.get("summary") or {}
     return LevelOutcome(gain=gain.name, status=status, level=level, level_exact=str(cert["level"]) if level is not None else None,
                         level_upper=cert.get("level_upper"), active_piece=summary.get("active_piece"),

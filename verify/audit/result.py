@@ -8,6 +8,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 from verify.errors import Verdict
+from verify.numeric.exact import exact_string
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.audit.claim import ClaimOutcome
@@ -19,6 +20,32 @@ if TYPE_CHECKING:  # pragma: no cover
     from verify.network import ReluNetwork
 
 __all__ = ["AuditResult"]
+
+
+def _number_and_exact(value: Any) -> tuple[Any, Any]:
+    """An exact number (decimal or ``"p/q"`` string, int, Fraction; or a list of them) as its
+    nearest double and its exact spelling: the ``<key>`` / ``<key>_exact`` pair of the command
+    line's JSON rule (:mod:`verify.cli.app`)."""
+    if isinstance(value, (list, tuple)):
+        pairs = [_number_and_exact(v) for v in value]
+        return [a for a, _ in pairs], [b for _, b in pairs]
+    q = Fraction(value)
+    return float(q), value if isinstance(value, str) else exact_string(q)
+
+
+def _witness(w: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """A certificate's witness ``{"value": exact, "point": [exact, ...]}`` by the JSON rule."""
+    if w is None:
+        return None
+    out: dict[str, Any] = {}
+    out["value"], out["value_exact"] = _number_and_exact(w["value"])
+    out["point"], out["point_exact"] = _number_and_exact(list(w["point"]))
+    return out
+
+
+def _plain(value: float) -> str:
+    """A number as a reader writes it (up to 10 significant digits)."""
+    return f"{float(value):.10g}"
 
 
 @dataclass(frozen=True)
@@ -45,10 +72,12 @@ class AuditResult:
 
     @property
     def verdict(self) -> Verdict | None:
+        """The verdict on the claimed epsilon (None when no claim was given)."""
         return None if self.claim is None else self.claim.verdict
 
     @property
     def exit_code(self) -> int:
+        """The exit code of ``verify audit``: 0 no claim or it holds, 1 it is false, 3 undecided."""
         return {None: 0, Verdict.VERIFIED: 0, Verdict.REFUTED: 1, Verdict.INCONCLUSIVE: 3}[self.verdict]
 
     def output_range_values(self) -> tuple[float, float]:
@@ -62,6 +91,11 @@ class AuditResult:
     def to_dict(self) -> dict[str, Any]:
         """The audit (the ``verify audit --json`` object) as a JSON-serialisable dict.
 
+        Numbers follow the command line's JSON rule (:mod:`verify.cli.app`): every numeric field is
+        a JSON number, and the exact ones (workspace bounds, epsilon, the claim, the certified
+        level and its witness) carry their exact spelling beside them as ``<key>_exact``. The box-tree
+        ``proof`` of a claim is certificate data and keeps the certificate format's spelling.
+
         Returns
         -------
         dict
@@ -69,6 +103,8 @@ class AuditResult:
         """
         lo, hi = self.output_range_values()
         rng = self.output_range
+        ws_lower, ws_lower_exact = _number_and_exact(list(self.workspace[0]))
+        ws_upper, ws_upper_exact = _number_and_exact(list(self.workspace[1]))
         d: dict[str, Any] = {
             "network": self.network_path,
             "format": self.format,
@@ -77,7 +113,8 @@ class AuditResult:
             "config": self.config,
             "inputs": list(self.inputs),
             "layers": list(self.layer_sizes),
-            "workspace": {"lower": list(self.workspace[0]), "upper": list(self.workspace[1])},
+            "workspace": {"lower": ws_lower, "upper": ws_upper},
+            "workspace_exact": {"lower": ws_lower_exact, "upper": ws_upper_exact},
             "output_range": [lo, hi],
             "output_range_detail": {
                 "status": rng.status,
@@ -108,7 +145,7 @@ class AuditResult:
             "timings": dict(self.timings),
         }
         if self.claim is not None:
-            d["claimed_epsilon"] = self.claim.claimed
+            d["claimed_epsilon"], d["claimed_epsilon_exact"] = _number_and_exact(self.claim.claimed)
             d["claim"] = {Verdict.VERIFIED: "holds", Verdict.REFUTED: "false", Verdict.INCONCLUSIVE: "undecided"}[self.claim.verdict]
             d["reason"] = self.claim.reason
             if self.claim.counterexample is not None:
@@ -116,13 +153,22 @@ class AuditResult:
             if self.claim.proof is not None:
                 d["proof"] = dict(self.claim.proof)
         if self.level is not None:
-            d["level"] = self.level.to_dict()
+            lv = self.level.to_dict()
+            lv["level_upper"] = _witness(self.level.level_upper)
+            d["level"] = lv
             d["certified_level"] = self.level.level
+            d["certified_level_exact"] = self.level.level_exact
             d["tightness_ratio"] = self.level.tightness_ratio
         return d
 
     def lines(self) -> list[str]:
-        """A human-readable summary."""
+        """A human-readable summary (the ``verify audit`` text output).
+
+        Returns
+        -------
+        list of str
+            One line per fact, numbers written as a reader writes them (no Python reprs).
+        """
         f = self.facts
         lo, hi = self.output_range_values()
         ws = ", ".join(f"{n} in [{a}, {b}]" for n, a, b in zip(self.inputs, *self.workspace))
@@ -145,7 +191,8 @@ class AuditResult:
             out.append(f"claimed epsilon {self.claim.claimed}: {word} ({self.claim.reason})")
             cx = self.claim.counterexample
             if cx is not None:
-                out.append(f"counterexample: {dict(zip(self.inputs, cx['point']))}, error {cx['error']:.9g} "
+                at = ", ".join(f"{n} = {_plain(x)}" for n, x in zip(self.inputs, cx["point"]))
+                out.append(f"counterexample: {at}: error {cx['error']:.9g} "
                            f"(target {cx['target']:.9g}, network {cx['network']:.9g})")
         if self.level is not None:
             lv = self.level

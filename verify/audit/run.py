@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
 
@@ -28,14 +29,17 @@ logger = logging.getLogger(__name__)
 #: regions before the audit warns (both are exact up to floating point). A warning never changes
 #: a verdict.
 RANGE_AGREEMENT_RTOL = 1e-7
+#: The target ratio of the audit's epsilon refinement (:func:`verify.epsilon.certify_epsilon`'s
+#: default, named here so that the progress measure stops where the refinement does).
+EPSILON_TARGET_RATIO = 1.01
 
-__all__ = ["RANGE_AGREEMENT_RTOL", "audit_network"]
+__all__ = ["EPSILON_TARGET_RATIO", "RANGE_AGREEMENT_RTOL", "audit_network"]
 
 
 def audit_network(network_path: str | Path, model_arg: str | Path, *, config: str | None = None,
                   claimed_epsilon: str | float | Fraction | None = None, gain: str | None = None,
                   time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False,
-                  engine: Engine | None = None) -> AuditResult:
+                  engine: Engine | None = None, progress: Callable[[str, float], None] | None = None) -> AuditResult:
     """Audit a network file against a model (see :mod:`verify.audit`).
 
     Parameters
@@ -59,6 +63,15 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
     engine
         Where the error-bound boxes are evaluated (:mod:`verify.parallel`; default in process);
         the result is the same on any engine.
+    progress
+        Called as ``progress(stage, fraction)`` (the shape of
+        :func:`verify.certify.pipeline.certify_model`'s), the fraction never decreasing within a
+        stage. The stages, in order: ``"regions"`` (cells subdivided, :func:`network_facts`),
+        ``"output range"`` (0, then 1 once both MILPs are solved), ``"epsilon"`` (the refinement,
+        :class:`verify.epsilon.search.RatioProgress`), with ``claimed_epsilon`` those of
+        :func:`decide_claim` (``"claim: refined epsilon"``, ``"claim: kernel check"``, ``"claim:
+        error search"``), with ``gain`` ``"level: STAGE"`` for each stage of the pipeline and
+        ``"level: ray cast"``. It changes nothing computed.
 
     Raises
     ------
@@ -66,6 +79,7 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         Bad files, inputs inconsistent with the model, phi_u undefined on the workspace, a bad claim.
     """
     from verify.epsilon import certify_epsilon
+    from verify.epsilon.search import RatioProgress
     from verify.encoding.extremes import output_range
     from verify.model import load_model
 
@@ -88,10 +102,14 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         warnings.append(f"the network's own input box [{box[0].tolist()}, {box[1].tolist()}] does not contain the "
                         f"model's workspace: it was trained on a smaller box")
     t = time.perf_counter()
-    facts = network_facts(net, lo, hi)
+    facts = network_facts(net, lo, hi, progress=None if progress is None else (lambda f: progress("regions", f)))
     timings["regions"] = time.perf_counter() - t
     t = time.perf_counter()
+    if progress is not None:
+        progress("output range", 0.0)
     rng = output_range(net, lo, hi)
+    if progress is not None:
+        progress("output range", 1.0)
     timings["output_range"] = time.perf_counter() - t
     if rng.status != "optimal":
         warnings.append(f"output range: MILP status {rng.status} (the bounds stay valid)")
@@ -100,17 +118,20 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         if mine is not None and abs(mine - ref) > RANGE_AGREEMENT_RTOL * max(1.0, abs(ref)):
             warnings.append(f"output range: the MILP {what} {mine:.12g} and the vertex {what} {ref:.12g} disagree")
     t = time.perf_counter()
-    eps = certify_epsilon(model, net, engine=engine)
+    measure = RatioProgress(EPSILON_TARGET_RATIO)
+    eps = certify_epsilon(model, net, target_ratio=EPSILON_TARGET_RATIO, engine=engine,
+                          progress=None if progress is None else (lambda n, up, low: progress("epsilon", measure(n, up, low))))
     timings["epsilon"] = time.perf_counter() - t
     claim = None
     if claimed_epsilon is not None:
         t = time.perf_counter()
-        claim = decide_claim(model, net, eps, claimed_epsilon, time_limit=time_limit, kernel=kernel, engine=engine)
+        claim = decide_claim(model, net, eps, claimed_epsilon, time_limit=time_limit, kernel=kernel, engine=engine,
+                             progress=progress)
         timings["claim"] = time.perf_counter() - t
     level = None
     if gain is not None:
         t = time.perf_counter()
-        level, _ = level_for_gain(model_arg, config, gain, Path(network_path), model)
+        level, _ = level_for_gain(model_arg, config, gain, Path(network_path), model, progress=progress)
         timings["level"] = time.perf_counter() - t
     lo_e, hi_e = model.workspace_exact
     return AuditResult(

@@ -7,16 +7,19 @@ Failures are :class:`CheckFailure` with a ``link``: ``"structure"`` means the in
 as a certificate (exit 2); any other link means the mathematics does not hold (exit 1).
 """
 
+from collections.abc import Callable
+
 from .kernel import CheckFailure, LeafRules, check_certificate, check_error_bound, load_exact
 
 __all__ = ["CheckFailure", "LeafRules", "check_certificate", "check_error_bound", "load_exact", "check_file"]
 
 
-def check_file(path: str, jobs: int = 1) -> dict:  # type: ignore[type-arg]
+def check_file(path: str, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:  # type: ignore[type-arg]
     """Read and check a certificate file. Raises :class:`CheckFailure` (link ``"structure"`` for a
     file that cannot be read as a certificate, naming the file) or returns the kernel's summary.
     ``jobs`` > 1 checks the leaves of large trees in that many worker processes (same verdict;
-    see :func:`check_certificate`)."""
+    see :func:`check_certificate`); ``progress(done_leaves, total_leaves)`` is told how far the
+    check is (it cannot change the verdict)."""
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
@@ -28,7 +31,7 @@ def check_file(path: str, jobs: int = 1) -> dict:  # type: ignore[type-arg]
         raise CheckFailure("structure", f"{path}: cannot read ({exc.strerror or exc})") from None
     data = load_exact(raw, path)
     try:
-        return check_certificate(data, jobs=jobs)
+        return check_certificate(data, jobs=jobs, progress=progress)
     except CheckFailure as exc:
         if exc.link == "structure" and not str(exc).startswith(f"structure: {path}"):
             raise CheckFailure("structure", f"{path}: {str(exc).split(': ', 1)[1]}") from None

@@ -298,14 +298,17 @@ class ErrorBound:
             raise CheckFailure("epsilon", "epsilon must be non-negative")
         return tree, exact(self.eps)
 
-    def check_epsilon(self, tree: Any = None) -> int:
+    def check_epsilon(self, tree: Any = None, tick: Callable[[int], None] | None = None) -> int:
         """Link ``epsilon``: the box tree tiles the workspace and every leaf's mean-value enclosure
-        of |phi_u/u_scale - N| is <= epsilon. Returns the number of leaves."""
+        of |phi_u/u_scale - N| is <= epsilon. Returns the number of leaves; ``tick(1)`` is called
+        after each leaf that holds (progress only)."""
         tree, eps_a = self._epsilon_start(tree)
         leaves = 0
         for pos, lo, hi, t in self._epsilon_walk(tree):
             leaves += 1
             self.epsilon_leaf(pos, lo, hi, t, eps_a)
+            if tick is not None:
+                tick(1)
         return leaves
 
     def _epsilon_walk(self, tree: list[Any]) -> Iterator[tuple[int, list[Q], list[Q], Any]]:
@@ -544,13 +547,27 @@ class _ErrorBoundClaim(ErrorBound):
         self.system, self.phi = s, s.phis[j]
 
 
-def check_error_bound(data: Any) -> int:
+def check_error_bound(data: Any, progress: Callable[[int, int], None] | None = None) -> int:
     """Check the claim ``sup_{Z_w} |phi_u/u_scale - N| <= epsilon`` (phi_u defined on Z_w) of a
     document ``{"network", "workspace", "system", "u_bar", "u_scale", "epsilon", "epsilon_tree"}``
     (fields as in a certificate, format 2; or, with ``"input": j``, input j of a format-3
     ``system``: phi_u_j/u_scale_j). Returns the number of leaves of the box tree; raises
-    :class:`CheckFailure` (link ``structure`` for malformed data, ``epsilon`` if the bound fails)."""
-    return _guarded(lambda: _ErrorBoundClaim(data).check_epsilon(data["epsilon_tree"]))
+    :class:`CheckFailure` (link ``structure`` for malformed data, ``epsilon`` if the bound fails).
+    ``progress(done, total)`` counts the leaves that hold, as for :func:`check_certificate`."""
+    ticker = None if progress is None else _Ticker(progress)
+
+    def run() -> int:
+        claim = _ErrorBoundClaim(data)
+        tree = data["epsilon_tree"]
+        if ticker is not None:
+            ticker.expect(_leaf_count("epsilon", tree))
+        return claim.check_epsilon(tree, tick=None if ticker is None else ticker.add)
+
+    out = _guarded(run)
+    if ticker is not None:  # every link holds (a failure propagates unchanged, without a warning)
+        ticker.finish()
+        ticker.warn()
+    return out
 
 
 class LeafRules:
@@ -680,14 +697,17 @@ class Constraint(ErrorBound):
         pre1 = [([sum((w * self.T[i][c] for i, w in enumerate(row)), Q(0)) for c in range(n)], bj) for row, bj in zip(net.W[0], net.b[0])]
         return box_rows, pre1
 
-    def check_inclusion(self) -> int:
+    def check_inclusion(self, tick: Callable[[int], None] | None = None) -> int:
         """Link ``inclusion``: the activation tree covers every sign pattern and every leaf's bound
-        is >= level. Returns the number of leaves."""
+        is >= level. Returns the number of leaves; ``tick(1)`` is called after each leaf that holds
+        (progress only)."""
         tree, box_rows, pre1 = self._inclusion_start()
         leaves = 0
         for pos, node, rows, fixed in self._inclusion_walk(tree, pre1):
             leaves += 1
             self.inclusion_leaf(pos, node, rows + box_rows, fixed, pre1)
+            if tick is not None:
+                tick(1)
         return leaves
 
     def _inclusion_walk(self, tree: list[Any], pre1: list[tuple[list[Q], Q]] | None
@@ -1035,9 +1055,10 @@ class Certificate(Constraint, _ClosedLoop):
                 raise CheckFailure("counterexample", "the point is not in E(P, level) or satisfies the constraint")
         return {"status": "refuted", "checked": True}
 
-    def check(self, jobs: int = 1) -> dict[str, Any]:
+    def check(self, jobs: int = 1, ticker: _Ticker | None = None) -> dict[str, Any]:
         """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
-        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict)."""
+        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict); ``ticker``
+        counts the leaves checked (progress only)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -1046,14 +1067,15 @@ class Certificate(Constraint, _ClosedLoop):
             out["format"] = self.fmt
             return out
         self.proof_keys({"epsilon_tree", "inclusion_tree"})
+        tick = _expect(ticker, [(self, "epsilon"), (self, "inclusion")])
         self.check_gain()
         self.check_bound()
         self.check_faces()
         points = self.check_system()
-        counts = _check_trees([(self, "epsilon", None), (self, "inclusion", None)], jobs)
+        counts = _check_trees([(self, "epsilon", None), (self, "inclusion", None)], jobs, tick)
         if counts is None:
-            box_leaves = self.check_epsilon()
-            tree_leaves = self.check_inclusion()
+            box_leaves = self.check_epsilon(tick=tick)
+            tree_leaves = self.check_inclusion(tick=tick)
         else:
             box_leaves, tree_leaves = counts
         self.check_witnesses()
@@ -1126,12 +1148,15 @@ class DirectCertificate(Certificate):
             raise CheckFailure("direct", "proof.direct_tree: expected a pre-order list")
         return tree, lo0, hi0
 
-    def check_direct(self) -> int:
-        """Link ``direct``: the box tree on phi_u covers E(P, level) with inside/outside leaves."""
+    def check_direct(self, tick: Callable[[int], None] | None = None) -> int:
+        """Link ``direct``: the box tree on phi_u covers E(P, level) with inside/outside leaves;
+        ``tick(1)`` is called after each leaf that holds (progress only)."""
         tree, lo0, hi0 = self._direct_start()
         ub = exact(self.u_bar)
         for pos, lo, hi, t in self._direct_walk(tree, lo0, hi0):
             self.direct_leaf(pos, lo, hi, t, ub)
+            if tick is not None:
+                tick(1)
         return sum(1 for t in tree if isinstance(t, dict))
 
     def _direct_walk(self, tree: list[Any], lo0: list[Q], hi0: list[Q]) -> Iterator[tuple[int, list[Q], list[Q], dict[str, Any]]]:
@@ -1195,9 +1220,10 @@ class DirectCertificate(Certificate):
             return False
         return bool(u >= exact(self.u_bar) or u <= -exact(self.u_bar))
 
-    def check(self, jobs: int = 1) -> dict[str, Any]:
+    def check(self, jobs: int = 1, ticker: _Ticker | None = None) -> dict[str, Any]:
         """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
-        ``jobs`` > 1 worker processes check the leaves of a large direct tree (same verdict)."""
+        ``jobs`` > 1 worker processes check the leaves of a large direct tree (same verdict);
+        ``ticker`` counts the leaves checked (progress only)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -1205,8 +1231,9 @@ class DirectCertificate(Certificate):
             raise CheckFailure("structure", f"status: a direct certificate is verified or inconclusive, found {status!r}")
         self.check_gain()
         self.check_bound()
-        counts = _check_trees([(self, "direct", None)], jobs)
-        leaves = self.check_direct() if counts is None else counts[0]
+        tick = _expect(ticker, [(self, "direct")])
+        counts = _check_trees([(self, "direct", None)], jobs, tick)
+        leaves = self.check_direct(tick=tick) if counts is None else counts[0]
         points = self.check_system()
         self.check_witnesses()
         return {"status": "verified", "checked": True, "format": self.fmt, "method": "direct",
@@ -1424,9 +1451,10 @@ class MultiCertificate(_ClosedLoop):
                 raise CheckFailure("counterexample", f"the point is not in E(P, level) or satisfies constraints[{j}]")
         return {"status": "refuted", "checked": True, "format": self.fmt, "input": j}
 
-    def check(self, jobs: int = 1) -> dict[str, Any]:
+    def check(self, jobs: int = 1, ticker: _Ticker | None = None) -> dict[str, Any]:
         """Every link in order; returns the kernel's summary (raises :class:`CheckFailure`). With
-        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict)."""
+        ``jobs`` > 1 worker processes check the leaves of large trees (same verdict); ``ticker``
+        counts the leaves checked (progress only)."""
         status = self.d["status"]
         if status == "inconclusive":
             return {"status": "inconclusive", "checked": False, "format": self.fmt}
@@ -1435,26 +1463,102 @@ class MultiCertificate(_ClosedLoop):
         for c in self.cons:
             with _scope(c.j):
                 keys(c.d["proof"], "proof", required={"epsilon_tree", "inclusion_tree"})
+        tick = _expect(ticker, [(c, "epsilon") for c in self.cons] + [(c, "inclusion") for c in self.cons])
         self.check_gain()
         self.check_bound()
         self.check_faces()
         points = self.check_system()
         box_leaves, tree_leaves = [], []
-        counts = _check_trees([(c, "epsilon", c.j) for c in self.cons] + [(c, "inclusion", c.j) for c in self.cons], jobs)
+        counts = _check_trees([(c, "epsilon", c.j) for c in self.cons] + [(c, "inclusion", c.j) for c in self.cons], jobs, tick)
         if counts is not None:
             box_leaves, tree_leaves = counts[:self.m], counts[self.m:]
         else:
             for c in self.cons:
                 with _scope(c.j):
-                    box_leaves.append(c.check_epsilon())
+                    box_leaves.append(c.check_epsilon(tick=tick))
             for c in self.cons:
                 with _scope(c.j):
-                    tree_leaves.append(c.check_inclusion())
+                    tree_leaves.append(c.check_inclusion(tick=tick))
         self.check_witnesses()
         return {"status": "verified", "checked": True, "format": self.fmt, "inputs": [c.name for c in self.cons],
                 "epsilon_leaves": box_leaves, "inclusion_leaves": tree_leaves,
                 "epsilon_leaves_total": sum(box_leaves), "inclusion_leaves_total": sum(tree_leaves),
                 "system_test_points": points}
+
+
+# ---------------------------------------------------------------- progress -------------------
+#: About how many times a progress callback is called during one check (plus the last call).
+TICKS = 1000
+
+
+class _Ticker:
+    """Counts the leaves found to hold and reports them to a caller's ``progress(done, total)``.
+
+    A side channel of the check: it is told about leaves only after they hold, never reads the
+    certificate, and an exception from the callback is kept (and warned about by :meth:`warn`)
+    instead of reaching the check, so the verdict cannot depend on it."""
+
+    def __init__(self, progress: Callable[[int, int], None]) -> None:
+        self.progress = progress
+        self.total = self.done = 0
+        self.step = self.next = 1
+        self.expected = False
+        self.last = -1
+        self.error: Exception | None = None
+
+    def expect(self, total: int) -> None:
+        """The number of leaves the check will visit (counted from the trees' entries)."""
+        self.expected = True
+        self.total = max(0, total)
+        self.step = self.next = max(1, self.total // TICKS)
+
+    def add(self, k: int) -> None:
+        """``k`` more leaves hold."""
+        self.done += k
+        if self.done >= self.next:
+            self.next = self.done + self.step
+            self._emit(min(self.done, self.total))
+
+    def finish(self) -> None:
+        """Every link holds: the last call, ``progress(total, total)`` (none without trees)."""
+        if self.expected:
+            self.done = self.total
+            self._emit(self.total)
+
+    def _emit(self, done: int) -> None:
+        if self.error is None and done != self.last:
+            self.last = done
+            try:
+                self.progress(done, self.total)
+            except Exception as exc:  # noqa: BLE001 - the caller's callback must not decide a verdict
+                self.error = exc
+
+    def warn(self) -> None:
+        """Warn (:class:`RuntimeWarning`) if the callback raised."""
+        if self.error is not None:
+            exc, self.error = self.error, None
+            warnings.warn(f"check_certificate: the progress callback raised {type(exc).__name__}: {exc}; "
+                          f"progress was no longer reported (the check itself ran to its end)", RuntimeWarning, stacklevel=3)
+
+
+def _leaf_count(kind: str, tree: Any) -> int:
+    """The leaves of a tree ``kind`` counted from its entries (exact for a well-formed tree)."""
+    if not isinstance(tree, list):
+        return 0
+    return sum(1 for t in tree if _leaf_cost(kind, t) > 0)
+
+
+def _expect(ticker: _Ticker | None, parts: list[tuple[Any, str]]) -> Callable[[int], None] | None:
+    """Tell ``ticker`` the leaves of the trees ``parts`` (owner, kind) and return its ``add``."""
+    if ticker is None:
+        return None
+    total = 0
+    for owner, kind in parts:
+        proof = owner.d.get("proof")
+        key = "direct_tree" if kind == "direct" else f"{kind}_tree"
+        total += _leaf_count(kind, proof.get(key) if isinstance(proof, dict) else None)
+    ticker.expect(total)
+    return ticker.add
 
 
 # ---------------------------------------------------------------- worker processes -----------
@@ -1478,11 +1582,13 @@ def _leaf_cost(kind: str, node: Any) -> float:
     return 1e-4 if isinstance(node, dict) else 0.0
 
 
-def _check_trees(parts: list[tuple[Constraint, str, int | None]], jobs: int) -> list[int] | None:
+def _check_trees(parts: list[tuple[Constraint, str, int | None]], jobs: int,
+                 tick: Callable[[int], None] | None = None) -> list[int] | None:
     """The trees ``parts`` (owner, kind, the constraint whose :func:`_scope` names failures)
     checked in order by ``jobs`` worker processes; returns their numbers of leaves, or None (having
     checked nothing) for ``jobs`` = 1 or trees too small to be worth a pool: the caller then runs
-    the sequential checks. Raises the failure the sequential checks would raise first."""
+    the sequential checks. Raises the failure the sequential checks would raise first. ``tick(k)``
+    is called as each slice of ``k`` leaves is found to hold, in pre-order (progress only)."""
     if jobs <= 1:
         return None
     raw: list[float] = []  # an estimate from the entries of the trees, before walking them
@@ -1505,7 +1611,7 @@ def _check_trees(parts: list[tuple[Constraint, str, int | None]], jobs: int) -> 
         with _pool.Pool(trees, jobs) as workers:
             for i, (_, _, j) in enumerate(parts[:len(trees)]):
                 with _scope(j) if j is not None else nullcontext():
-                    workers.result(i)
+                    workers.result(i, tick)
     except _pool.Unavailable as exc:  # the same verdict, in process
         warnings.warn(f"verify check: no worker processes ({exc}); checking in process", RuntimeWarning, stacklevel=2)
         return None
@@ -1528,7 +1634,7 @@ def _guarded(run: Any) -> Any:
         ctx.prec = saved
 
 
-def check_certificate(data: Any, jobs: int = 1) -> dict[str, Any]:
+def check_certificate(data: Any, jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Check every link; returns a summary, raises :class:`CheckFailure` at the first failing link.
 
     A ``"refuted"`` certificate is valid when its counterexample re-evaluates as one; an
@@ -1537,17 +1643,52 @@ def check_certificate(data: Any, jobs: int = 1) -> dict[str, Any]:
 
     With ``jobs`` > 1, ``jobs`` worker processes check the leaves of the trees (:mod:`.pool`)
     when they are large enough to be worth it; the verdict, and on a failure its message (the
-    first failing leaf in pre-order), are those of ``jobs`` = 1."""
+    first failing leaf in pre-order), are those of ``jobs`` = 1.
+
+    Parameters
+    ----------
+    data : dict
+        The certificate as read by :func:`load_exact`.
+    jobs : int
+        Worker processes for the leaves of large trees (1: in this process).
+    progress : callable or None
+        Called as ``progress(done, total)`` with the number of proof leaves (of every tree
+        together) found to hold so far and their total, counted from the trees' entries before the
+        check; at most about :data:`TICKS` times, in increasing order of ``done``, and a last time
+        as ``progress(total, total)`` when every link holds (with ``jobs`` > 1 the counts advance as
+        the workers' slices complete, in pre-order). Only certificates with trees call it (a
+        refuted or inconclusive one does not). It is a side channel: the verdict and the summary
+        do not depend on it; an exception it raises stops further calls and is reported as a
+        :class:`RuntimeWarning` once every link holds (a failing check raises its
+        :class:`CheckFailure` unchanged).
+
+    Returns
+    -------
+    dict
+        The kernel's summary.
+
+    Raises
+    ------
+    CheckFailure
+        At the first link that fails.
+    ValueError
+        For a bad ``jobs``.
+    """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs: expected a positive integer, found {jobs!r}")
+    ticker = None if progress is None else _Ticker(progress)
 
     def run() -> dict[str, Any]:
         if isinstance(data, dict) and data.get("format") == FORMAT_3:
-            return MultiCertificate(data).check(jobs)
+            return MultiCertificate(data).check(jobs, ticker)
         if isinstance(data, dict) and data.get("method") == "direct":
-            return DirectCertificate(data).check(jobs)
+            return DirectCertificate(data).check(jobs, ticker)
         if isinstance(data, dict) and "method" in data:
             raise CheckFailure("structure", "method: expected 'direct' or no method field")
-        return Certificate(data).check(jobs)
+        return Certificate(data).check(jobs, ticker)
 
-    return _guarded(run)
+    out = _guarded(run)
+    if ticker is not None:  # every link holds (a failure propagates unchanged, without a warning)
+        ticker.finish()
+        ticker.warn()
+    return out

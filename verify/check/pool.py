@@ -158,10 +158,12 @@ class Pool:
         total = sum(sum(t.costs) for t in trees)
         unit = max(SLICE_SECONDS, min(SLICE_MAX_SECONDS, total / (jobs * SLICES_PER_WORKER)), total / (jobs * 64))
         self._futures: list[list[Future[Any]]] = []
+        self._bounds: list[list[tuple[int, int]]] = []
         try:
             for i, t in enumerate(trees):
+                self._bounds.append(_slices(t.costs, unit))
                 self._futures.append([self._pool.submit(_check, i, a, b, None if self._fork else t.leaves[a:b])
-                                      for a, b in _slices(t.costs, unit)])
+                                      for a, b in self._bounds[-1]])
         except (OSError, BrokenExecutor) as exc:
             self.close()
             raise Unavailable(str(exc)) from exc
@@ -169,10 +171,11 @@ class Pool:
             self.close()
             raise
 
-    def result(self, i: int) -> None:
+    def result(self, i: int, tick: Callable[[int], None] | None = None) -> None:
         """Wait for tree ``i``: raise the failure of its first failing leaf (pre-order), else its
-        walk's error, else return; :class:`Unavailable` if the workers died."""
-        for fut in self._futures[i]:
+        walk's error, else return; :class:`Unavailable` if the workers died. ``tick(k)`` is called
+        as each slice of ``k`` leaves is found to hold, in pre-order (progress only)."""
+        for fut, (a, b) in zip(self._futures[i], self._bounds[i]):
             try:
                 found = fut.result()
             except (OSError, BrokenExecutor) as exc:
@@ -181,6 +184,8 @@ class Pool:
             if found is not None:
                 self.close()
                 raise found[1]
+            if tick is not None:
+                tick(b - a)
         if self.trees[i].error is not None:
             self.close()
             raise self.trees[i].error

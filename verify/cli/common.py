@@ -1,5 +1,7 @@
 """Pieces shared by the ``verify`` subcommands: exit codes, the argument parser, JSON output and
-the progress bar (used by :mod:`verify.cli.app`, :mod:`verify.cli.simulate` and :mod:`verify.cli.report`).
+the progress bar (:class:`Progress` and its mode, :func:`set_progress_mode`, re-exported from
+:mod:`verify.cli.progress`), used by :mod:`verify.cli.app`, :mod:`verify.cli.simulate` and
+:mod:`verify.cli.report`.
 
 Exit codes (contracts section 5): :data:`EXIT_OK` success, :data:`EXIT_REFUTED` refuted or invalid,
 :data:`EXIT_BAD_INPUT` bad input or usage, :data:`EXIT_INCONCLUSIVE` inconclusive or not applicable,
@@ -17,6 +19,8 @@ from typing import Any, Callable, NoReturn, TypeVar
 
 import numpy as np
 
+from verify.cli.progress import Progress, ProgressMode, get_progress_mode, progress_shown, set_progress_mode
+
 __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_INCONCLUSIVE",
@@ -26,13 +30,18 @@ __all__ = [
     "EXIT_STDOUT_CLOSED",
     "Parser",
     "Progress",
+    "ProgressMode",
     "add_allow_pickle",
     "add_parallel_options",
     "command",
     "emit_json",
+    "exact_number_fields",
+    "get_progress_mode",
     "int_in",
     "json_default",
     "parallel_engine",
+    "progress_shown",
+    "set_progress_mode",
 ]
 
 #: Success (a verified certificate, a valid check, a claim that holds, a simulation within bounds).
@@ -185,6 +194,44 @@ def json_default(o: object) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def exact_number_fields(value: Any, *, keep_spelling: bool = True) -> tuple[Any, Any]:
+    """The JSON rule of :mod:`verify.cli.app`'s docstring for one value: ``(float form, exact form)``.
+
+    Parameters
+    ----------
+    value : str, int, Fraction or list of them
+        An exact number as a certificate spells it (a decimal or ``"p/q"`` string), an int or a
+        :class:`~fractions.Fraction`; or a list of them.
+    keep_spelling : bool
+        Keep a string as it is written (a certificate's own spelling, default); False writes every
+        value as its exact decimal when it has one, else ``"p/q"``.
+
+    Returns
+    -------
+    tuple
+        The nearest double (a list of them for a list) and the exact spelling (a string, or a list
+        of strings), for the fields ``<key>`` and ``<key>_exact``.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a string, int, Fraction or list of them (a float is not exact).
+    ValueError
+        If a string does not spell a number.
+    """
+    from fractions import Fraction
+
+    from verify.numeric.exact import exact_string
+
+    if isinstance(value, (list, tuple)):
+        pairs = [exact_number_fields(v, keep_spelling=keep_spelling) for v in value]
+        return [a for a, _ in pairs], [b for _, b in pairs]
+    if isinstance(value, bool) or not isinstance(value, (str, int, Fraction)):
+        raise TypeError(f"expected an exact number, found {type(value).__name__}")
+    q = Fraction(value)
+    return float(q), (value if isinstance(value, str) and keep_spelling else exact_string(q))
+
+
 def emit_json(obj: dict[str, Any], *, indent: int | None = 1, allow_nan: bool = True) -> None:
     """Write ``obj`` as one JSON document and a newline on stdout (the ``--json`` output).
 
@@ -198,65 +245,3 @@ def emit_json(obj: dict[str, Any], *, indent: int | None = 1, allow_nan: bool = 
         Admit NaN and infinities (not JSON); False raises :class:`ValueError` on them.
     """
     sys.stdout.write(json.dumps(obj, indent=indent, allow_nan=allow_nan, default=json_default) + "\n")
-
-
-class Progress:
-    """A one-line progress bar on stderr, shown only when stderr is a terminal.
-
-    Called with the fraction done (0..1); the library takes it as its progress callback.
-
-    Parameters
-    ----------
-    label
-        Text before the bar.
-    enabled
-        Show the bar; default: when stderr is a terminal.
-    """
-
-    def __init__(self, label: str, *, enabled: bool | None = None) -> None:
-        self.label = self._base = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._last = -1
-
-    def __call__(self, frac: float) -> None:
-        """Redraw the bar at ``frac`` (clipped to 0..1) when its percentage changed.
-
-        Parameters
-        ----------
-        frac
-            Fraction of the work done.
-        """
-        if not self.enabled:
-            return
-        pct = int(100 * min(max(frac, 0.0), 1.0))
-        if pct == self._last:
-            return
-        self._last = pct
-        bar = "#" * (pct // 4)
-        sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
-        if pct >= 100:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    def stage(self, name: str, frac: float) -> None:
-        """Redraw the bar of the stage ``name`` at ``frac``; a new stage ends the previous one's
-        line and starts its own bar (the library's ``progress(stage, fraction)`` callback).
-
-        Parameters
-        ----------
-        name
-            The stage (shown after the label).
-        frac
-            Fraction of the stage done.
-        """
-        label = f"{self._base} ({name})"
-        if label != self.label:
-            if self._last >= 0:  # end the previous stage's line
-                self.close()
-            self.label, self._last = label, -1
-        self(frac)
-
-    def close(self) -> None:
-        """Complete the bar (100%) and end its line, if it is shown and not yet complete."""
-        if self.enabled and self._last < 100:
-            self(1.0)

@@ -63,7 +63,75 @@ if TYPE_CHECKING:  # pragma: no cover
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["AffineEstimator", "search_error_counterexample", "tilted_network"]
+__all__ = ["AffineEstimator", "RatioProgress", "search_error_counterexample", "tilted_network"]
+
+
+class RatioProgress:
+    r"""A monotone fraction done of a refinement that drives ``upper / lower`` down to a target ratio.
+
+    Made for the progress callbacks ``progress(count, upper, lower)`` of
+    :func:`~verify.epsilon.certify.certify_epsilon` (which stops when ``epsilon / witness <=
+    target_ratio``): with :math:`r = u/\ell` the ratio of a call and :math:`r_0` that of the first
+    call with a finite ratio,
+
+    .. math::
+        f = \frac{\log(r_0 - 1) - \log(r - 1)}{\log(r_0 - 1) - \log(t - 1)}
+
+    clipped to 0..1 and never below a fraction returned before; 1 once :math:`r \le t`. The
+    excess :math:`r - 1` shrinks about geometrically with the rounds of bisection, so ``f`` grows
+    about evenly with them, where the quotient ``(t - 1) / (r - 1)`` stays near 0 until the last
+    round (shipped Quad1D, its nine rounds: 0, 5, 12, 16, 19, 24, 35, 40, 100 % here, against
+    0, 0, 0, 0.1, 0.1, 0.1, 0.3, 0.5, 100 % for the quotient; a round that closes many boxes at
+    once still jumps). A call whose ``lower`` is not positive, or whose values
+    are not finite, returns the previous fraction. For display only: it decides nothing.
+
+    Parameters
+    ----------
+    target_ratio : float
+        The ratio at which the refinement stops (> 1; a value <= 1 reads as ``1 + 1e-12``).
+
+    Examples
+    --------
+    >>> f = RatioProgress(1.01)
+    >>> f(1, 73.4, 1.0), round(f(30, 9.2, 1.0), 2), f(75, 1.009, 1.0)
+    (0.0, 0.25, 1.0)
+    """
+
+    def __init__(self, target_ratio: float) -> None:
+        self.log_target = math.log(max(float(target_ratio) - 1.0, 1e-12))
+        self.log_start: float | None = None
+        self.frac = 0.0
+
+    def __call__(self, count: int, upper: float, lower: float) -> float:
+        """The fraction done after a call ``progress(count, upper, lower)``.
+
+        Parameters
+        ----------
+        count : int
+            Leaves or boxes so far (not used: the fraction follows the ratio).
+        upper : float
+            The largest open bound.
+        lower : float
+            The best lower bound found (the witness's error).
+
+        Returns
+        -------
+        float
+            The fraction, in 0..1, never decreasing from call to call.
+        """
+        if not (math.isfinite(upper) and math.isfinite(lower) and lower > 0):
+            return self.frac
+        excess = upper / lower - 1.0
+        if excess <= math.exp(self.log_target):
+            self.frac = 1.0
+            return self.frac
+        here = math.log(excess)
+        if self.log_start is None:
+            self.log_start = here
+        span = self.log_start - self.log_target
+        if span > 0:
+            self.frac = max(self.frac, min(1.0, max(0.0, (self.log_start - here) / span)))
+        return self.frac
 
 
 def tilted_network(net: ReluNetwork, a: np.ndarray, sign: float, lo: np.ndarray, hi: np.ndarray) -> ReluNetwork:
@@ -243,7 +311,15 @@ def search_error_counterexample(
     seed
         Seed of the sampling.
     progress
-        Called as ``progress(boxes, largest open bound, best error found)``.
+        Called as ``progress(boxes, top, best)`` after each box examined (not after a presampled
+        refutation, which examines none): ``boxes`` the boxes examined so far (at most
+        ``max_boxes``, the budget), ``top`` the largest bound of the boxes still open (the
+        largest proven box bound once none is: the search verifies when it ends <= ``claimed``;
+        ``inf`` while an open box has no finite bound) and ``best`` the largest rigorous error
+        found so far (0 if none). The search stops at the first of: every box closed, a
+        refutation, ``max_boxes`` boxes or ``time_limit`` seconds, so ``boxes / max_boxes`` is the
+        fraction of the box budget used, an honest upper-bounded measure for a bar. Nothing it
+        does changes the result.
     margin_abs, margin_rel
         Absolute and relative margins added to every box bound before it is compared with the
         claim (:data:`~verify.numeric.tolerances.EPSILON_MILP_MARGIN_ABS`,

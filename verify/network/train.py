@@ -185,6 +185,11 @@ def train_network(
     Returns the network in raw units with metadata (settings, sampled errors, box) and the sampled
     max error on an evaluation grid distinct from the training grid. ``jobs > 1`` runs the seeded
     restarts in that many worker processes: the same networks, bit for bit, sooner.
+
+    ``progress``, when given, is called as ``progress(fraction)`` with the fraction of the
+    optimiser steps of all restarts done (every 200 steps of a restart; with ``jobs > 1`` as the
+    workers' counts arrive, at most about four times a second, and as each restart ends), never
+    decreasing, the last call with 1.0. It changes nothing that is trained.
     """
     import torch
 
@@ -216,19 +221,29 @@ def train_network(
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(_restart, job, r, None) for r in range(settings.restarts)]
-            results = []
-            for k, f in enumerate(futures):
-                results.append(f.result())
-                if progress:
-                    progress((k + 1) / settings.restarts)
+        ctx = mp.get_context("spawn")
+        # the workers' step counts come back on a queue (given at their start: a queue cannot travel
+        # with a task); only what is reported, never what is trained, depends on it
+        steps_q = ctx.Queue() if progress else None
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_start,
+                                     initargs=(steps_q,)) as pool:
+                futures = [pool.submit(_restart_in_worker, job, r) for r in range(settings.restarts)]
+                if progress and steps_q is not None:
+                    _follow(futures, steps_q, settings.mse_steps + settings.minimax_steps, progress)
+                results = [f.result() for f in futures]
+        finally:
+            if steps_q is not None:
+                steps_q.close()
+                steps_q.cancel_join_thread()
     else:
         def step_progress(done: int, r: int) -> None:
             if progress:
                 progress((r * (settings.mse_steps + settings.minimax_steps) + done) / total)
 
         results = [_restart(job, r, step_progress) for r in range(settings.restarts)]
+        if progress:
+            progress(1.0)
     for r, (Ws, bs) in enumerate(results):
         net = _fold_arrays(Ws, bs, inputs, centre, half, y_mean, y_std)
         err = sampled_error(net, target, lower, upper, settings.eval_points)[0]
@@ -253,6 +268,46 @@ def train_network(
     }
     net = ReluNetwork(net.inputs, net.weights, net.biases, meta)
     return TrainResult(net, max_err, rms, settings.eval_points, time.perf_counter() - t0, tuple(history))
+
+
+_STEPS_QUEUE: Any = None
+
+
+def _worker_start(queue: Any) -> None:
+    """Initializer of a training worker: the queue its step counts go to (None: no progress)."""
+    global _STEPS_QUEUE
+    _STEPS_QUEUE = queue
+
+
+def _restart_in_worker(job: tuple[Any, ...], r: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """:func:`_restart` in a worker process, its step counts put on the worker's queue."""
+    q = _STEPS_QUEUE
+    return _restart(job, r, None if q is None else (lambda done, rr: q.put((rr, done))))
+
+
+def _follow(futures: list[Any], queue: Any, per_restart: int, progress: Callable[[float], None]) -> None:
+    """Report the fraction of training steps done by the workers until every restart has ended."""
+    import queue as queue_mod
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    steps = [0] * len(futures)
+    pending = set(futures)
+    last = -1.0
+    while pending:
+        _, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+        while True:
+            try:
+                r, done = queue.get_nowait()
+            except (queue_mod.Empty, OSError, ValueError):
+                break
+            steps[r] = max(steps[r], done)
+        for k, f in enumerate(futures):
+            if f.done():
+                steps[k] = per_restart
+        frac = sum(steps) / max(1, per_restart * len(futures))
+        if frac > last:
+            last = frac
+            progress(frac)
 
 
 def _restart(job: tuple[Any, ...], r: int, progress: Callable[[int, int], None] | None) -> tuple[list[np.ndarray], list[np.ndarray]]:

@@ -61,7 +61,8 @@ class TrainedNetwork:
 
 def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, mse_steps: int = 3000,
                   minimax_steps: int = 4000, restarts: int = 3, refit: bool = True,
-                  progress: Callable[[float], None] | None = None, jobs: int = 1) -> TrainedNetwork:
+                  progress: Callable[[float], None] | None = None, jobs: int = 1,
+                  refit_progress: Callable[[int, int], None] | None = None) -> TrainedNetwork:
     """Train the model's ``phi_u/u_scale`` on its workspace, then refit the output layer.
 
     Parameters
@@ -75,9 +76,13 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     refit
         Run the minimax refit (:func:`~verify.training.minimax.chebyshev_refit`).
     progress
-        Called with the fraction of the torch training done.
+        Called as ``progress(fraction)`` with the fraction of the torch training done (see
+        :func:`~verify.network.train.train_network`; the last call is 1.0).
     jobs
         Worker processes for the restarts (the same network whatever the number).
+    refit_progress
+        Called as ``progress(done, rounds)`` by the refit (see
+        :func:`~verify.training.minimax.chebyshev_refit`; the last call is ``(n, n)``).
 
     Returns
     -------
@@ -93,7 +98,7 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     figures = None
     seconds = res.seconds
     if refit:
-        rf = chebyshev_refit(net, model.target, lo, hi, seed=seed)
+        rf = chebyshev_refit(net, model.target, lo, hi, seed=seed, progress=refit_progress)
         net, seconds = rf.network, seconds + rf.seconds
         max_err, rms = sampled_error(net, model.target, lo, hi, res.eval_grid)
         figures = rf.to_dict()

@@ -123,6 +123,7 @@ def chebyshev_refit(
     add_per_round: int = 256,
     rel_tol: float = 1e-3,
     seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> RefitResult:
     """Refit the output layer of ``net`` for the least sampled max error (see the module docstring).
 
@@ -146,6 +147,10 @@ def chebyshev_refit(
         Stop when a round improves the validation sup by less than this fraction.
     seed
         Seed of every random draw.
+    progress
+        Called as ``progress(done, rounds)`` after each exchange round (``done`` rounds so far),
+        and a last time as ``progress(n, n)`` when the refit ends after ``n`` rounds (``n <=
+        rounds``: it stops early once a round no longer improves). Changes nothing computed.
 
     Returns
     -------
@@ -181,6 +186,8 @@ def chebyshev_refit(
     for _ in range(rounds):
         sol = _fit(_hidden(net, X), yX)
         n_rounds += 1
+        if progress is not None:
+            progress(n_rounds, rounds)
         if sol is None:
             logger.debug("refit: the LP failed; keeping the best candidate so far")
             break
@@ -203,6 +210,8 @@ def chebyshev_refit(
         new = np.vstack([worst, _ascend(err, worst, lower, upper, rng)])
         X = np.vstack([X, new])
         yX = np.concatenate([yX, np.asarray(target(new), dtype=float)])
+    if progress is not None:
+        progress(n_rounds, n_rounds)
     sup_best, W_best, b_best = best
     out = net if W_best is W_out else net.with_layers([*net.weights[:-1], W_best], [*net.biases[:-1], b_best])
     return RefitResult(out, sup0, sup_best, n_rounds, int(X.shape[0]), time.perf_counter() - t0, tuple(history))
