@@ -227,7 +227,8 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     strings, as written) and the kernel's summary (``verdict["status"]`` is ``"verified"``,
     ``"refuted"`` or ``"inconclusive"``; only ``"verified"`` with ``verdict["checked"]`` is a proof).
     Anything that *uses* a certificate (controllers, reports, audits) reads it through this function
-    and never trusts the ``status`` string of an unchecked file.
+    and never trusts the ``status`` string of an unchecked file. The verdict is memoised per
+    content hash within the process (:func:`checked_text`).
 
     Raises
     ------
@@ -236,8 +237,6 @@ def load_checked(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
         wrong shapes): exit 2.
     CertificateRejected
         The kernel rejects it (a link fails): exit 1; the message names the file and the link.
-
-    The verdict is memoised per content hash within the process (:func:`checked_text`).
     """
     from verify.errors import InputError
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
@@ -36,16 +36,17 @@ import numpy as np
 from verify.certify.boxtree import decode_box_tree
 from verify.certify.certificate import assemble, exact_str, round_decimal
 from verify.errors import InputError, Verdict
-from verify.certify.outcome import CertifyOutcome, kernel_check_verified, kernel_jobs
+from verify.certify.outcome import CertifyOutcome, kernel_check_verified, kernel_jobs, kernel_progress, stage_lines
 from verify.gains import load_model_and_gain
 from verify.parallel import Engine, InProcess, Shared
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
+    from verify.model import FlatModel
 
 log = logging.getLogger(__name__)
 
-__all__ = ["certify_direct_model", "direct_proof"]
+__all__ = ["certify_direct_model", "certify_direct_objects", "direct_proof"]
 
 #: Significant digits of the certified level (rounded down) and of level_upper (rounded up).
 #: Rounding down keeps the proof valid (a smaller ellipsoid); more digits keeps it tighter.
@@ -150,18 +151,19 @@ def certify_direct_model(
     gain_name: str | None = None,
     rel_tol: float = 1e-3,
     engine: Engine | None = None,
+    on_line: Callable[[str], None] | None = None,
+    progress: Callable[[str, float], None] | None = None,
 ) -> CertifyOutcome:
-    """Certify the largest level directly on phi_u and write it as a ``method: "direct"`` certificate.
+    """Certify the largest level directly on phi_u and write it as a ``method: "direct"`` certificate:
+    load the model and its gain, then :func:`certify_direct_objects`.
 
     Parameters
     ----------
     model_name, config, gain_name
         As for ``verify certify`` (the configuration only changes the model's metadata here: the
         direct method uses no workspace or network).
-    rel_tol
-        Target relative gap between the certified and the refuted level (:func:`verify.direct.direct_level`).
-    engine
-        Where the boxes are resolved (:mod:`verify.parallel`); the certificate is the same on any engine.
+    rel_tol, engine, on_line, progress
+        As for :func:`certify_direct_objects`.
 
     Returns
     -------
@@ -170,21 +172,76 @@ def certify_direct_model(
         reason) when nothing could be certified or the kernel rejects it. Never raises on a failed
         proof; raises :class:`verify.errors.VerifyError` on bad input.
     """
-    from verify.direct import direct_level
-
-    timings: dict[str, float] = {}
-    lines: list[str] = []
     t0 = time.perf_counter()
     model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
+    return certify_direct_objects(model, gain, rel_tol=rel_tol, engine=engine, on_line=on_line, progress=progress,
+                                  timings={"load": time.perf_counter() - t0})
+
+
+def certify_direct_objects(
+    model: FlatModel,
+    gain: Gain,
+    *,
+    rel_tol: float = 1e-3,
+    engine: Engine | None = None,
+    on_line: Callable[[str], None] | None = None,
+    progress: Callable[[str, float], None] | None = None,
+    timings: dict[str, float] | None = None,
+) -> CertifyOutcome:
+    """The direct route (the module docstring) on objects: a validated model and gain.
+
+    Parameters
+    ----------
+    model : FlatModel
+        A single-input model (loaded or defined in Python).
+    gain : Gain
+        A gain for the model's (A, B) (validated again here, exactly).
+    rel_tol : float
+        Target relative gap between the certified and the refuted level, in (0, 1)
+        (:func:`verify.direct.direct_level`).
+    engine : Engine, optional
+        Where the boxes are resolved (:mod:`verify.parallel`); the certificate is the same on any engine.
+    on_line : callable(str) -> None, optional
+        Called with each stage line as it is appended.
+    progress : callable(str, float) -> None, optional
+        ``progress(stage, fraction)``: the box tree (``"direct box tree"``) and the kernel's check
+        (``"kernel check"``); display only.
+    timings : dict, optional
+        Seconds per stage measured before (``load``); the stages' are added to it.
+
+    Returns
+    -------
+    CertifyOutcome
+        As for :func:`certify_direct_model`.
+
+    Raises
+    ------
+    verify.errors.VerifyError
+        A model with m > 1 inputs, a gain of other dimensions or one that fails exact validation,
+        ``rel_tol`` outside (0, 1).
+    """
+    from verify.direct import direct_level
+    from verify.gains import Gain, validate_gain
+    from verify.model import FlatModel
+
+    if not isinstance(model, FlatModel):
+        raise InputError(f"model: expected a FlatModel, found {type(model).__name__}")
+    if not isinstance(gain, Gain):
+        raise InputError(f"gain: expected a Gain, found {type(gain).__name__}")
+    if isinstance(rel_tol, bool) or not isinstance(rel_tol, (int, float)) or not 0 < rel_tol < 1:
+        raise InputError(f"rel_tol: expected a number in (0, 1), found {rel_tol!r}")
+    timings = {} if timings is None else timings
+    lines = stage_lines(None, on_line)
     if model.m > 1:
         raise InputError(f"--method direct: the direct route is implemented for single-input models; {model.name} has "
                          f"{model.m} inputs (certify it with its networks: verify certify {model.name})")
-    timings["load"] = time.perf_counter() - t0
+    validate_gain(model.A, model.B, gain)
     lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
                  f", gain {gain.name} ({gain.kind}), method direct (box tree on phi_u, no network)")
 
     t = time.perf_counter()
-    res = direct_level(model, gain, rel_tol=rel_tol, engine=engine)
+    res = direct_level(model, gain, rel_tol=rel_tol, engine=engine,
+                       progress=None if progress is None else (lambda f: progress("direct box tree", f)))
     timings["direct_level"] = time.perf_counter() - t
     kinds = list(res.leaf_kinds)
     summary: dict[str, Any] = {
@@ -232,7 +289,8 @@ def certify_direct_model(
     cert["method"] = "direct"
 
     t = time.perf_counter()
-    status, reason = kernel_check_verified(cert, status, reason, _drop_level_upper, kernel_jobs(engine))
+    status, reason = kernel_check_verified(cert, status, reason, _drop_level_upper, kernel_jobs(engine),
+                                           progress=None if progress is None else kernel_progress(progress))
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

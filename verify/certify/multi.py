@@ -27,7 +27,19 @@ import numpy as np
 
 from verify import __version__
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, attach_outcome, level_upper_witness, matrix_str, point_str, round_decimal
-from verify.certify.outcome import BACKOFFS, LEVEL_AGREEMENT_RTOL, CertifyOutcome, kernel_decides, kernel_jobs
+from verify.certify.outcome import (
+    BACKOFFS,
+    ERROR_SEARCH_BOXES,
+    LEVEL_AGREEMENT_RTOL,
+    MISMATCH_HINT_CLI,
+    CertifyOutcome,
+    epsilon_progress,
+    kernel_progress,
+    check_trained_for,
+    kernel_decides,
+    kernel_jobs,
+    stage_lines,
+)
 from verify.epsilon.claim import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.errors import InputError, SolverError, Verdict
 from verify.numeric.exact import exact_str
@@ -49,7 +61,7 @@ class _Input:
 
     view: FlatModel
     net: ReluNetwork
-    path: Path
+    path: Path | None
     eps: Any = None
     problem: Any = None
     lq: Any = None
@@ -58,7 +70,25 @@ class _Input:
 
 
 def load_networks(model: FlatModel, network_paths: Sequence[str] | None) -> list[tuple[FlatModel, ReluNetwork, Path]]:
-    """Every input's view, network and file (``network_paths`` overrides the configured files)."""
+    """Every input's view, network and file (``network_paths`` overrides the configured files).
+
+    Parameters
+    ----------
+    model : FlatModel
+        The whole model.
+    network_paths : sequence of str, optional
+        One file per input, in order; default: the configured files.
+
+    Returns
+    -------
+    list of (FlatModel, ReluNetwork, Path)
+        Per input: its single-input view, its network (inputs checked) and its file.
+
+    Raises
+    ------
+    InputError
+        The wrong number of files, a missing file, a network with other inputs.
+    """
     from verify.network import load_network
 
     views = model.views()
@@ -71,11 +101,15 @@ def load_networks(model: FlatModel, network_paths: Sequence[str] | None) -> list
         if not path.is_file():
             raise InputError(f"{path}: no network file for input {view.input_name}; run `verify train {model.name}` first")
         net = load_network(path, inputs=model.network_inputs)
-        if net.inputs != tuple(model.network_inputs):
-            raise InputError(f"{path}.inputs: expected {list(model.network_inputs)} (the model's network inputs), "
-                             f"found {list(net.inputs)}")
+        _check_inputs(model, net, str(path))
         out.append((view, net, path))
     return out
+
+
+def _check_inputs(model: FlatModel, net: ReluNetwork, label: str) -> None:
+    if net.inputs != tuple(model.network_inputs):
+        raise InputError(f"{label}.inputs: expected {list(model.network_inputs)} (the model's network inputs), "
+                         f"found {list(net.inputs)}")
 
 
 def system_claim(model: FlatModel) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -153,6 +187,8 @@ def certify_multi(
     gain: Gain,
     *,
     network_paths: Sequence[str] | None = None,
+    networks: Sequence[ReluNetwork] | None = None,
+    network_sources: Sequence[str] | None = None,
     epsilon_target_ratio: float = 1.01,
     epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
@@ -160,10 +196,48 @@ def certify_multi(
     timings: dict[str, float] | None = None,
     lines: list[str] | None = None,
     engine: Engine | None = None,
+    on_line: Callable[[str], None] | None = None,
+    allow_model_mismatch: bool = False,
+    mismatch_hint: str = MISMATCH_HINT_CLI,
 ) -> CertifyOutcome:
     """:func:`verify.certify.pipeline.certify_model` for a model with m > 1 inputs (the module
-    docstring); never raises on a failed proof, raises :class:`verify.errors.VerifyError` on bad
-    input."""
+    docstring).
+
+    Parameters
+    ----------
+    model : FlatModel
+        The whole model (validated).
+    gain : Gain
+        The gain (K m x n), validated for the model's (A, B).
+    network_paths : sequence of str, optional
+        One network file per input (default: the configured files); ignored when ``networks`` is given.
+    networks : sequence of ReluNetwork, optional
+        One network per input, in memory (:func:`verify.certify.pipeline.certify_objects`).
+    network_sources : sequence of str, optional
+        Where each of ``networks`` came from (files), for messages and lines; default: in memory.
+    epsilon_target_ratio, epsilon_rule, time_limit, progress, engine
+        As for :func:`verify.certify.pipeline.certify_objects`.
+    timings : dict, optional
+        Seconds per stage measured before (``load``); the stages' are added to it.
+    lines : list of str, optional
+        Lines of the run so far; this run's lines are appended to it (default: a new list).
+    on_line : callable(str) -> None, optional
+        Called with each stage line as it is appended (when ``lines`` is not given).
+    allow_model_mismatch : bool
+        Use networks whose metadata ``model`` names another model (a warning and a line each).
+    mismatch_hint : str
+        How a refused mismatch says it can be overridden.
+
+    Returns
+    -------
+    CertifyOutcome
+        Never raises on a failed proof (the status says so).
+
+    Raises
+    ------
+    verify.errors.VerifyError
+        Bad input (one line naming the file or argument and the field).
+    """
 
     from verify.epsilon import certify_epsilon, search_error_counterexample
     from verify.level import LevelProblem, level_miqp, level_qp
@@ -171,14 +245,35 @@ def certify_multi(
     from verify.level.proof import ProofError, build_inclusion_tree
 
     timings = {} if timings is None else timings
-    lines = [] if lines is None else lines
+    lines = stage_lines(lines, on_line)
     t0 = time.perf_counter()
-    runs = [_Input(view=v, net=n, path=p) for v, n, p in load_networks(model, network_paths)]
+    if networks is None:
+        loaded = load_networks(model, network_paths)
+        runs = [_Input(view=v, net=n, path=p) for v, n, p in loaded]
+        labels = [str(p) for _, _, p in loaded]
+    else:
+        views = model.views()
+        if len(networks) != len(views):
+            raise InputError(f"networks: expected {len(views)} (one per input: {', '.join(i.name for i in model.inputs)}), "
+                             f"found {len(networks)}")
+        if network_sources is not None and len(network_sources) != len(networks):
+            raise InputError(f"network_sources: expected {len(networks)} (one per network), found {len(network_sources)}")
+        labels = list(network_sources) if network_sources is not None else [f"networks[{j}]" for j in range(len(views))]
+        for net, label in zip(networks, labels):
+            _check_inputs(model, net, label)
+        runs = [_Input(view=v, net=n, path=None if network_sources is None else Path(lab))
+                for v, n, lab in zip(views, networks, labels)]
+    warnings = [check_trained_for(r.net, model, label, allow=allow_model_mismatch, hint=mismatch_hint)
+                for r, label in zip(runs, labels)]
     timings["load"] = timings.get("load", 0.0) + time.perf_counter() - t0
     lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
                  f", {model.m} inputs, gain {gain.name} ({gain.kind}), networks " +
-                 ", ".join(f"{r.view.input_name}: {r.net.n_inputs}-{'-'.join(map(str, r.net.hidden_sizes))}-1 from {r.path.name}"
+                 ", ".join(f"{r.view.input_name}: {r.net.n_inputs}-{'-'.join(map(str, r.net.hidden_sizes))}-1 "
+                           + (f"from {r.path.name}" if r.path is not None else "(in memory)")
                            for r in runs))
+    for w in warnings:
+        if w is not None:
+            lines.append(w)
     lo_f, hi_f = model.workspace
     summary: dict[str, Any] = {"inputs": []}
     status, reason = Verdict.VERIFIED, None
@@ -189,10 +284,8 @@ def certify_multi(
         t = time.perf_counter()
         eps_kwargs: dict[str, Any] = {} if time_limit is None else {"time_limit": max(time_limit / (2 * len(runs)), 1e-3)}
         r.eps = certify_epsilon(r.view, r.net, target_ratio=epsilon_target_ratio, rule=epsilon_rule, **eps_kwargs, engine=engine,
-                                progress=None if progress is None else (
-                                    lambda leaves, ub, lb, j=j: progress(
-                                        f"epsilon ({runs[j].view.input_name})",
-                                        min(1.0, (epsilon_target_ratio - 1) / max(ub / max(lb, 1e-300) - 1, 1e-12)))))
+                                progress=None if progress is None else epsilon_progress(
+                                    progress, f"epsilon ({name})", epsilon_target_ratio))
         timings[f"epsilon[{name}]"] = time.perf_counter() - t
         e = r.eps
         lines.append(f"{name}: epsilon certified <= {e.epsilon} (witness {e.lower:.6g}, ratio {e.ratio:.4f}, "
@@ -291,8 +384,12 @@ def certify_multi(
         name = r.view.input_name
         t = time.perf_counter()
         search = search_inclusion_counterexample(r.problem, level_str,
-                                                 time_limit=None if time_limit is None else time_limit / (4 * len(runs)))
+                                                 time_limit=None if time_limit is None else time_limit / (4 * len(runs)),
+                                                 progress=None if progress is None else (
+                                                     lambda k, n: progress(f"second pass (inclusion search, {name})", k / max(n, 1))))
         timings[f"second_pass_inclusion[{name}]"] = time.perf_counter() - t
+        if progress is not None and search.status != "inconclusive":  # the search ran to its end
+            progress(f"second pass (inclusion search, {name})", 1.0)
         s["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
         lines.append(f"{name}: second pass (inclusion MILP search at the certified level): {search.status}")
         if search.status == "refuted" and search.point is not None and counterexample is None:
@@ -301,8 +398,13 @@ def certify_multi(
                               "violation": search.violation}
         t = time.perf_counter()
         es = search_error_counterexample(r.view, r.net, r.eps.epsilon_float,
-                                         time_limit=20.0 if time_limit is None else time_limit / (4 * len(runs)))
+                                         time_limit=20.0 if time_limit is None else time_limit / (4 * len(runs)),
+                                         max_boxes=ERROR_SEARCH_BOXES, progress=None if progress is None else (
+                                             lambda b, top, best: progress(f"second pass (error search, {name})",
+                                                                           b / ERROR_SEARCH_BOXES)))
         timings[f"second_pass_epsilon[{name}]"] = time.perf_counter() - t
+        if progress is not None and es.status != "inconclusive":
+            progress(f"second pass (error search, {name})", 1.0)
         sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
         if es.status == "inconclusive" and "time limit" in es.reason:
             sp = {"status": es.status, "claimed": es.claimed,
@@ -319,7 +421,8 @@ def certify_multi(
                           level=level_str, level_upper=level_upper, status=status.value, summary=summary,
                           counterexample=counterexample, reason=reason, relative_degrees=model.relative_degrees)
     t = time.perf_counter()
-    status, reason = kernel_decides(cert, status, reason, _drop_witness, kernel_jobs(engine))
+    status, reason = kernel_decides(cert, status, reason, _drop_witness, kernel_jobs(engine),
+                                    progress=None if progress is None else kernel_progress(progress))
     timings["kernel_check"] = time.perf_counter() - t
     lines.append(f"level certified: {level_str}; status {status.value}" + (f" ({reason})" if reason else ""))
     return CertifyOutcome(certificate=cert, status=status, lines=tuple(lines), timings=timings)

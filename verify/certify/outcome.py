@@ -8,15 +8,20 @@ import json
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from verify.certify.certificate import LEVEL_BACKOFF
-from verify.errors import Verdict
+from verify.errors import InputError, Verdict
 from verify.parallel import DaskEngine, Engine
+
+if TYPE_CHECKING:  # pragma: no cover
+    from verify.model import FlatModel
+    from verify.network import ReluNetwork
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BACKOFFS", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "kernel_check_verified", "kernel_decides", "kernel_jobs"]
+__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
+           "kernel_decides", "kernel_jobs"]
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
 LEVEL_AGREEMENT_RTOL = 1e-6
@@ -46,6 +51,95 @@ class CertifyOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+class StageLines(list):  # type: ignore[type-arg]
+    """The account of a run, one line per stage: a list of str that also hands each line, as it is
+    appended, to ``on_line`` (the CLI streams them; a library caller may log them).
+
+    Parameters
+    ----------
+    on_line : callable(str) -> None, optional
+        Called with every appended line, after it is stored.
+    """
+
+    def __init__(self, on_line: Callable[[str], None] | None = None) -> None:
+        super().__init__()
+        self.on_line = on_line
+
+    def append(self, line: str) -> None:
+        """Store ``line`` and pass it to ``on_line`` (if any).
+
+        Parameters
+        ----------
+        line : str
+            One stage line.
+        """
+        super().append(line)
+        if self.on_line is not None:
+            self.on_line(line)
+
+
+def stage_lines(lines: list[str] | None, on_line: Callable[[str], None] | None) -> list[str]:
+    """``lines`` if given (a caller's list: lines are appended to it), else a new :class:`StageLines`
+    that streams to ``on_line``."""
+    if lines is not None:
+        return lines
+    return StageLines(on_line)
+
+
+#: How the refusal of a network trained for another model ends, by caller.
+MISMATCH_HINT_CLI = "pass --allow-model-mismatch to use it anyway"
+MISMATCH_HINT_PYTHON = "pass allow_model_mismatch=True to use it anyway"
+
+
+def check_trained_for(net: ReluNetwork, model: FlatModel, source: str, *, allow: bool = False,
+                      hint: str = MISMATCH_HINT_CLI) -> str | None:
+    """Compare the model a network records it was trained for (its metadata ``model``) with the
+    model being certified.
+
+    A network without the field (ONNX or torch files from elsewhere, hand-written JSON) is accepted.
+    A network trained for another model is refused unless ``allow``; then a warning is logged and
+    the warning line is returned (the caller adds it to the run's lines).
+
+    Parameters
+    ----------
+    net : ReluNetwork
+        The network (``net.metadata.get("model")`` is the recorded model name).
+    model : FlatModel
+        The model being certified.
+    source : str
+        Where the network came from (its file, or ``"network"``): the start of the message.
+    allow : bool
+        Use a network trained for another model anyway (default False).
+    hint : str
+        The end of the refusal (how to override it: :data:`MISMATCH_HINT_CLI` or
+        :data:`MISMATCH_HINT_PYTHON`).
+
+    Returns
+    -------
+    str or None
+        The warning line when a mismatch was allowed, else None.
+
+    Raises
+    ------
+    InputError
+        The network names another model (and ``allow`` is False), or its ``model`` field is not a
+        string.
+    """
+    trained = net.metadata.get("model")
+    if trained is None:
+        return None
+    if not isinstance(trained, str):
+        raise InputError(f"{source}: model: expected the name of the model the network was trained for (a string), "
+                         f"found {trained!r}")
+    if trained == model.name:
+        return None
+    if not allow:
+        raise InputError(f"{source}: model: trained for {trained!r}, certifying {model.name!r}; {hint}")
+    line = f"warning: {source} was trained for {trained!r}; certifying {model.name!r} with it anyway (model mismatch allowed)"
+    logger.warning("%s", line)
+    return line
+
+
 def kernel_jobs(engine: Engine | None) -> int:
     """Processes for the kernel check at the end of a run: a local cluster's workers (idle by
     then), else one. The kernel uses the standard library's pool, never Dask (``verify check --jobs``)."""
@@ -55,7 +149,8 @@ def kernel_jobs(engine: Engine | None) -> int:
 
 
 def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | None,
-                          drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1) -> tuple[Verdict, str | None]:
+                          drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1,
+                          progress: Callable[[int, int], None] | None = None) -> tuple[Verdict, str | None]:
     """Let the trusted kernel decide a certificate that claims ``verified`` (any other status is returned as is).
 
     A rejected witness (link ``witnesses``) is informative only: ``drop_witness(cert, exc)`` removes it and
@@ -72,6 +167,8 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
         Removes the rejected witness from ``cert`` (and says so in the log).
     jobs
         Processes of the kernel's check (same verdict for any number).
+    progress
+        ``progress(done_leaves, total_leaves)`` as the kernel checks the proof's leaves (display only).
 
     Returns
     -------
@@ -83,7 +180,7 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
     if status != Verdict.VERIFIED:
         return status, reason
     try:
-        check_certificate(load_exact(json.dumps(cert, sort_keys=True)), jobs=jobs)
+        check_certificate(load_exact(json.dumps(cert, sort_keys=True)), jobs=jobs, progress=progress)
     except CheckFailure as exc:
         if exc.link == "witnesses":
             drop_witness(cert, exc)
@@ -101,10 +198,12 @@ def kernel_check_verified(cert: dict[str, Any], status: Verdict, reason: str | N
 
 
 def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
-                   drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1) -> tuple[Verdict, str | None]:
+                   drop_witness: Callable[[dict[str, Any], Exception], None], jobs: int = 1,
+                   progress: Callable[[int, int], None] | None = None) -> tuple[Verdict, str | None]:
     """The last step of every certify run: a ``refuted`` certificate whose counterexample the kernel
     does not re-evaluate becomes inconclusive (and loses it); a ``verified`` one goes through
-    :func:`kernel_check_verified`. ``cert`` is updated in place; returns the final status and reason."""
+    :func:`kernel_check_verified`. ``cert`` is updated in place; returns the final status and reason.
+    ``progress(done_leaves, total_leaves)`` follows the kernel's check (display only)."""
     from verify.check import CheckFailure, check_certificate, load_exact
 
     if status == Verdict.REFUTED:
@@ -114,4 +213,23 @@ def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
             status, reason = Verdict.INCONCLUSIVE, f"a counterexample was reported but does not re-evaluate exactly: {exc}"
             cert["status"], cert["reason"] = status.value, reason
             cert.pop("counterexample", None)
-    return kernel_check_verified(cert, status, reason, drop_witness, jobs)
+    return kernel_check_verified(cert, status, reason, drop_witness, jobs, progress)
+
+
+#: Box budget of the second pass's MILP error search (its default; named here for its progress bar).
+ERROR_SEARCH_BOXES = 5000
+
+
+def epsilon_progress(progress: Callable[[str, float], None], stage: str,
+                      target_ratio: float) -> Callable[[int, float, float], None]:
+    """The error-bound tree's ``(leaves, upper, lower)`` callback as ``progress(stage, fraction)``,
+    the fraction measured by :class:`~verify.epsilon.search.RatioProgress` (monotone; display only)."""
+    from verify.epsilon.search import RatioProgress
+
+    frac = RatioProgress(target_ratio)
+    return lambda leaves, ub, lb: progress(stage, frac(leaves, ub, lb))
+
+
+def kernel_progress(progress: Callable[[str, float], None]) -> Callable[[int, int], None]:
+    """The kernel's ``(done_leaves, total_leaves)`` callback as ``progress("kernel check", fraction)``."""
+    return lambda done, total: progress("kernel check", done / total if total else 1.0)

@@ -149,7 +149,8 @@ class SweepResult:
             a.set_xticklabels([str(w) for w in ws])
             a.minorticks_off()
             a.grid(True, alpha=0.3)
-            a.legend(fontsize=8)
+            if a.get_legend_handles_labels()[0]:  # no labelled line (e.g. no certified row): no empty legend
+                a.legend(fontsize=8)
         fig.suptitle(f"{self.model}: how large a network? (gain {self.gain})", fontsize=10)
         fig.tight_layout()
         fig.savefig(path, dpi=110)

@@ -54,9 +54,10 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "FORMULATIONS",
-    "NetworkBlock",
+    "EncodedNetwork",
     "add_cuts",
     "add_network_block",
+    "encode_network",
     "add_partial_block",
     "ellipsoid_model",
     "epigraph_model",
@@ -68,7 +69,7 @@ Neuron = tuple[int, int]
 
 
 @dataclass(frozen=True)
-class NetworkBlock:
+class EncodedNetwork:
     """Handles to the components of one encoded network (all live in ``block``).
 
     Attributes
@@ -82,12 +83,12 @@ class NetworkBlock:
     output
         The output variable.
     pre_activations
-        ``(layer, neuron) -> `` the Pyomo expression :math:`\\hat z_j` (hidden layers).
+        ``(layer, neuron) ->`` the Pyomo expression :math:`\\hat z_j` (hidden layers).
     activations
-        ``(layer, neuron) -> `` the post-activation variable :math:`z_j` (fixed to 0 when proven
+        ``(layer, neuron) ->`` the post-activation variable :math:`z_j` (fixed to 0 when proven
         inactive).
     binaries
-        ``(layer, neuron) -> `` the binary :math:`\\delta_j`, only for neurons that have one: a
+        ``(layer, neuron) ->`` the binary :math:`\\delta_j`, only for neurons that have one: a
         branch-and-bound may fix them (``delta.fix(0/1)``) to select activation patterns.
     relaxed
         Neurons encoded by their epigraph only (``objective_sense`` reduction).
@@ -190,9 +191,9 @@ def _encode_hidden(
 
 
 def _handles(blk: Any, net: ReluNetwork, output: Any, pre: dict[Neuron, Any], act: dict[Neuron, Any],
-             bins: dict[Neuron, Any], relaxed: frozenset[Neuron] = frozenset()) -> NetworkBlock:
-    """The :class:`NetworkBlock` of an encoded block (read-only views of the neuron maps)."""
-    return NetworkBlock(
+             bins: dict[Neuron, Any], relaxed: frozenset[Neuron] = frozenset()) -> EncodedNetwork:
+    """The :class:`EncodedNetwork` of an encoded block (read-only views of the neuron maps)."""
+    return EncodedNetwork(
         block=blk,
         inputs=tuple(blk.inputs[i] for i in range(net.n_inputs)),
         output=output,
@@ -226,7 +227,7 @@ def add_network_block(
     inputs: Any = None,
     output: Any = None,
     objective_sense: Literal["max", "min"] | None = None,
-) -> NetworkBlock:
+) -> EncodedNetwork:
     r"""Add ``net`` to a Pyomo model as the block ``model_or_block.<name>`` (big-M formulation).
 
     The formulation is written out in the module docstring: for an unstable neuron
@@ -257,12 +258,21 @@ def add_network_block(
 
     Returns
     -------
-    NetworkBlock
+    EncodedNetwork
     """
     if not isinstance(name, str) or not name.isidentifier():
         raise InputError(f"name: expected a Python identifier, found {name!r}")
     if model_or_block.component(name) is not None:
         raise InputError(f"name: the model already has a component '{name}'")
+    _check_encoding_args(net, bounds, objective_sense)
+    in_terms = _link_terms("inputs", inputs, net.n_inputs)
+    out_terms = _link_terms("output", output, 1) if output is not None else []
+    blk = pyo.Block(concrete=True)
+    model_or_block.add_component(name, blk)
+    return _encode(blk, name, net, bounds, in_terms, out_terms, objective_sense)
+
+
+def _check_encoding_args(net: ReluNetwork, bounds: NeuronBounds, objective_sense: str | None) -> None:
     if not isinstance(net, ReluNetwork):
         raise InputError(f"net: expected a ReluNetwork, found {type(net).__name__}")
     if not isinstance(bounds, NeuronBounds):
@@ -270,11 +280,10 @@ def add_network_block(
     bounds.check_network(net)
     if objective_sense not in (None, "max", "min"):
         raise InputError(f"objective_sense: expected None, 'max' or 'min', found {objective_sense!r}")
-    in_terms = _link_terms("inputs", inputs, net.n_inputs)
-    out_terms = _link_terms("output", output, 1) if output is not None else []
 
-    blk = pyo.Block(concrete=True)
-    model_or_block.add_component(name, blk)
+
+def _encode(blk: Any, name: str, net: ReluNetwork, bounds: NeuronBounds, in_terms: list[Any], out_terms: list[Any],
+            objective_sense: str | None) -> EncodedNetwork:
     relaxed = _relaxable(net, bounds, objective_sense)
     L = len(net.hidden_sizes)
     h, pre, act, bins = _encode_hidden(blk, net, bounds, L, relaxed)
@@ -290,13 +299,43 @@ def add_network_block(
     return _handles(blk, net, blk.output, pre, act, bins, relaxed)
 
 
+def encode_network(
+    block: Any,
+    net: ReluNetwork,
+    bounds: NeuronBounds,
+    *,
+    objective_sense: Literal["max", "min"] | None = None,
+) -> EncodedNetwork:
+    """Encode ``net`` on an existing, empty Pyomo block (big-M formulation; the components are those
+    of :func:`add_network_block`). Used by :class:`verify.encoding.block.NetworkBlock`, whose rule
+    builds the block in place.
+
+    Parameters
+    ----------
+    block : pyomo BlockData
+        An empty block (no components named ``inputs``, ``z``, ``delta``, ``output``...).
+    net : ReluNetwork
+        The network.
+    bounds : NeuronBounds
+        Valid neuron bounds over the input box (the big-M constants).
+    objective_sense : {None, "max", "min"}
+        As for :func:`add_network_block` (default None: the exact graph).
+
+    Returns
+    -------
+    EncodedNetwork
+    """
+    _check_encoding_args(net, bounds, objective_sense)
+    return _encode(block, block.name, net, bounds, [], [], objective_sense)
+
+
 def add_partial_block(
     model_or_block: Any,
     name: str,
     net: ReluNetwork,
     bounds: NeuronBounds,
     layer: int,
-) -> tuple[NetworkBlock, list[Any]]:
+) -> tuple[EncodedNetwork, list[Any]]:
     """Encode hidden layers ``0..layer-1`` only and return the pre-activation expressions of
     layer ``layer`` (the output if ``layer`` is the last layer). Used for per-neuron MILP bounds.
 
@@ -311,7 +350,7 @@ def add_partial_block(
 
     Returns
     -------
-    (NetworkBlock, list)
+    (EncodedNetwork, list)
         The block (``output`` is ``None``) and one Pyomo expression per neuron of ``layer``.
     """
     L = len(net.weights)
@@ -340,7 +379,7 @@ def output_model(
     sense: Literal["min", "max"],
     objective_reduction: bool = True,
     cut: float | None = None,
-) -> tuple[Any, NetworkBlock]:
+) -> tuple[Any, EncodedNetwork]:
     r"""The MILP :math:`\min / \max\ y` over the big-M block of ``net`` on the box of ``bounds``.
 
     With ``cut`` the valid constraint :math:`y \ge \text{cut}` (max; :math:`y \le \text{cut}` for
@@ -359,7 +398,7 @@ def output_model(
 
     Returns
     -------
-    (model, NetworkBlock)
+    (model, EncodedNetwork)
         The Pyomo model (block ``net``, objective ``obj``, optional ``incumbent_cut``) and its block.
     """
     m = pyo.ConcreteModel()
@@ -380,7 +419,7 @@ def neuron_model(
     neuron: int,
     *,
     sense: Literal["min", "max"],
-) -> tuple[Any, NetworkBlock, float | None]:
+) -> tuple[Any, EncodedNetwork, float | None]:
     r"""The MILP :math:`\min / \max\ \hat z_j` of neuron ``(layer, neuron)`` over the big-M
     encoding of the layers before it (:func:`add_partial_block`).
 
@@ -395,7 +434,7 @@ def neuron_model(
 
     Returns
     -------
-    (model, NetworkBlock, constant)
+    (model, EncodedNetwork, constant)
         ``constant`` is the value of the pre-activation when no active input reaches the neuron
         (then the model has no objective and need not be solved), else ``None``.
 
@@ -424,7 +463,7 @@ def ellipsoid_model(
     box: np.ndarray,
     *,
     sign: int,
-) -> tuple[Any, NetworkBlock, list[Any]]:
+) -> tuple[Any, EncodedNetwork, list[Any]]:
     r"""The MILP :math:`\max\ s\,N(x)` s.t. :math:`x = T z`, :math:`|z_i| \le \text{box}_i`, over
     the big-M block (``objective_sense`` reduction) and a constraint list ``cuts`` to which
     :func:`add_cuts` adds :math:`a^\top z \le r` (the polyhedral outer approximation of an
@@ -443,7 +482,7 @@ def ellipsoid_model(
 
     Returns
     -------
-    (model, NetworkBlock, z)
+    (model, EncodedNetwork, z)
         The model, its block, and the variables ``z``.
     """
     n = T.shape[1]

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from verify.bounds.interval import interval_bounds, propagate
 from verify.bounds.lp import lp_tightened_bounds
 from verify.bounds.types import NeuronBounds, check_box
-from verify.encoding.bigm import NetworkBlock, neuron_model, output_model
+from verify.encoding.bigm import EncodedNetwork, neuron_model, output_model
 from verify.errors import InputError
 from verify.network.core import ReluNetwork
 from verify.numeric import tolerances as tol
@@ -243,7 +243,7 @@ def best_sample(
     return best_x, best_y
 
 
-def _set_start(net: ReluNetwork, nb: NetworkBlock, x: np.ndarray) -> None:
+def _set_start(net: ReluNetwork, nb: EncodedNetwork, x: np.ndarray) -> None:
     """Set every variable of the block to its value at the input ``x`` (a feasible MIP start)."""
     pres = net.pre_activations(x)
     for xi, v in zip(nb.inputs, x):

@@ -44,6 +44,7 @@ from verify.gains.presets import (
     list_gains,
     load_gain,
     load_model_and_gain,
+    model_gain,
 )
 from verify.gains.validate import LyapunovMismatch, lyapunov_mismatch, validate_gain
 
@@ -69,6 +70,7 @@ __all__ = [
     "lqr_gain",
     "lyapunov_gain",
     "lyapunov_mismatch",
+    "model_gain",
     "mpc_gain",
     "solve_care",
     "validate_gain",

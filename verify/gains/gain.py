@@ -3,7 +3,7 @@ nearest doubles) and :class:`GainCheck` (the outcome of :func:`verify.gains.vali
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -139,6 +139,63 @@ class Gain:
     def K_matrix(self) -> np.ndarray:
         """K as an ``(m, n)`` float array, read-only (``(1, n)`` for a single input)."""
         return self.K.reshape(self.m, self.n)  # a view of the read-only K: read-only too
+
+    @classmethod
+    def from_matrices(cls, K: Any, P: Any, kappa: Any, *, name: str = "custom", objective: str = "given matrices",
+                      notes: Sequence[str] = ()) -> Gain:
+        r"""A gain from explicit numbers (kind ``"preset"``), read exactly.
+
+        Entries may be decimal or ``"p/q"`` strings, ints, :class:`~fractions.Fraction`,
+        :class:`~decimal.Decimal` or floats (numpy arrays too); a float is read as the decimal its
+        ``repr`` spells (``0.1`` is one tenth), the package's rule for numbers that arrive as
+        doubles (:func:`verify.gains.exact_value`). The exact rationals are the gain: nothing is
+        rounded.
+
+        The decay condition :math:`(A+BK)^\top P + P(A+BK) \preceq -\kappa P`, :math:`P \succ 0` needs
+        the model's (A, B): it is checked exactly by :func:`verify.gains.validate_gain`, which
+        :func:`verify.certify` runs before any work (a gain that fails it is refused there).
+
+        Parameters
+        ----------
+        K : sequence of numbers, or m sequences of n numbers
+            The feedback ``v = K z`` (length n for one input; m x n for m > 1).
+        P : n x n nested sequence of numbers
+            The Lyapunov matrix (symmetric positive definite).
+        kappa : number
+            The decay rate (> 0).
+        name : str
+            The gain's name (recorded in certificates).
+        objective : str
+            How the numbers were chosen (free text).
+        notes : sequence of str
+            Provenance, one sentence each.
+
+        Returns
+        -------
+        Gain
+
+        Raises
+        ------
+        InputError, DimensionError
+            A malformed number (a boolean, NaN, a bad string) or shapes that do not fit (P not
+            square, K not of P's size).
+        """
+        def plain(x: Any) -> Any:
+            return x.tolist() if isinstance(x, np.ndarray) else x
+
+        if not isinstance(name, str) or not name:
+            raise InputError(f"name: expected a non-empty string, found {name!r}")
+        K_, P_ = plain(K), plain(P)
+        K_exact: Any = exact_matrix(K_, f"gain '{name}': K") if is_nested(K_) else exact_vector(K_, f"gain '{name}': K")
+        return cls(
+            name=name,
+            kind="preset",
+            K_exact=K_exact,
+            P_exact=exact_matrix(P_, f"gain '{name}': P"),
+            kappa_exact=exact_value(plain(kappa), f"gain '{name}': kappa"),
+            objective=objective,
+            notes=tuple(str(s) for s in notes),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict; every number an exact decimal string (or ``"p/q"``). ``"K"`` is a list

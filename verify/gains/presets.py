@@ -24,7 +24,7 @@ from verify.numeric.linalg import Mat, Vec, matmul, transpose
 if TYPE_CHECKING:  # pragma: no cover
     from verify.model import FlatModel
 
-__all__ = ["default_gain_name", "gain_from_spec", "list_gains", "load_gain", "load_model_and_gain"]
+__all__ = ["default_gain_name", "gain_from_spec", "list_gains", "load_gain", "load_model_and_gain", "model_gain"]
 
 
 _COMMON_KEYS = {"kind", "source", "notes", "digits"}
@@ -270,3 +270,53 @@ def load_model_and_gain(model_name: str, *, config: str | None = None,
     gain = load_gain(model.folder, gain_name, model.A, model.B)
     validate_gain(model.A, model.B, gain)
     return model, gain
+
+
+def model_gain(model: FlatModel, name: str | None = None) -> Gain:
+    """A named gain of a model object, built and validated exactly for its (A, B).
+
+    For a model with a folder, the preset ``name`` of its ``gains.toml`` (:func:`load_gain`;
+    ``None``: the file's default); otherwise (a model defined in Python) the ``[gains.NAME]``
+    tables given with it (``None``: the first).
+
+    Parameters
+    ----------
+    model : FlatModel
+        The model.
+    name : str, optional
+        The preset's name.
+
+    Returns
+    -------
+    Gain
+        Validated exactly (:func:`verify.gains.validate_gain`).
+
+    Raises
+    ------
+    InputError
+        The model has no gains (a model defined in Python without ``gains``: use
+        :meth:`Gain.from_matrices`, :func:`lqr_gain` or :func:`lmi_gain`), or an unknown or
+        malformed preset.
+    IllPosedError
+        The preset fails exact validation.
+    """
+    from verify.model import FlatModel
+
+    if not isinstance(model, FlatModel):
+        raise InputError(f"model: expected a FlatModel, found {type(model).__name__}")
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"name: expected a gain name (string) or None, found {type(name).__name__}")
+    if model.folder is not None and (Path(model.folder) / "gains.toml").exists():
+        gain = load_gain(model.folder, name, model.A, model.B)
+    else:
+        presets = model.gain_presets
+        if not presets:
+            raise InputError(f"model {model.name!r}: no gains (it has no gains.toml and no gains tables); build one with "
+                             f"verify.Gain.from_matrices, verify.lqr_gain or verify.lmi_gain")
+        if name is None:
+            name = next(iter(presets))
+        if name not in presets:
+            raise InputError(f"model {model.name!r}: unknown gain {name!r} (available: {', '.join(presets)})")
+        gain = gain_from_spec(dict(presets[name]), name, model.A, model.B)
+    validate_gain(model.A, model.B, gain)
+    return gain

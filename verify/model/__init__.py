@@ -9,7 +9,8 @@ Modules: :mod:`~verify.model.expr` (grammar, tree, printing, differentiation),
 :mod:`~verify.model.interval` (pure interval functions on ``arb``), :mod:`~verify.model.evaluate`
 (numpy / interval / torch evaluators), :mod:`~verify.model.spec` (model-file schema),
 :mod:`~verify.model.domain` (proof that phi_u is defined on a box), :mod:`~verify.model.model`
-(:class:`FlatModel`, :func:`load_model`).
+(:class:`FlatModel`, :func:`load_model`, :func:`define_model`), :mod:`~verify.model.define` (a model
+given in Python: the tables as keyword arguments, sympy expressions printed into the grammar).
 """
 
 from verify.model.domain import check_defined_on, check_expr_defined_on
@@ -20,6 +21,7 @@ from verify.model.model import (
     FlatModel,
     block_brunovsky,
     brunovsky,
+    define_model,
     flatness_residual,
     load_model,
     shipped_models,
@@ -39,6 +41,7 @@ __all__ = [
     "build_spec",
     "check_defined_on",
     "check_expr_defined_on",
+    "define_model",
     "diff",
     "eval_interval",
     "eval_numpy",

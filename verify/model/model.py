@@ -525,6 +525,25 @@ class FlatModel:
             validate_model(model)
         return model
 
+    @classmethod
+    def define(cls, name: str, *, check: bool = True, **fields: Any) -> FlatModel:
+        """A model built in Python: :func:`define_model` (the same keyword arguments).
+
+        Parameters
+        ----------
+        name : str
+            The system name.
+        check : bool
+            Run the load-time checks (default True).
+        **fields
+            The tables of ``model.toml`` as keyword arguments (:func:`verify.model.define.model_table`).
+
+        Returns
+        -------
+        FlatModel
+        """
+        return define_model(name, check=check, **fields)
+
     def __repr__(self) -> str:
         cfg = f", config={self.config!r}" if self.config else ""
         if self.spec.m > 1:
@@ -642,6 +661,66 @@ def validate_model(model: FlatModel, *, flatness_samples: int = FLATNESS_SAMPLES
                 f"{S}: maps: phi_x, phi_x_inv, phi_u do not linearize the dynamics to z' = Az + Bv "
                 f"(relative residual {res[k]:.3g} > {rtol:g} at {pt})"
             )
+
+
+def define_model(name: str, *, check: bool = True, **fields: Any) -> FlatModel:
+    """Build and validate a model given in Python, exactly as a model folder would be loaded.
+
+    The keyword arguments mirror ``model.toml`` (:mod:`verify.model.spec`): ``states``, ``flat``
+    (default z1..zn), ``u_bar``, ``u_scale``, ``u_e``, ``input``, ``network_inputs``,
+    ``parameters``, ``definitions``, ``dynamics`` (``{"f": [...], "g": [...]}``), ``maps``
+    (``{"phi_x": [...], "phi_x_inv": [...], "phi_u": ...}``), ``workspace`` (``{name: [lo, hi]}``),
+    ``description``, ``network``, ``relative_degrees``, ``inputs`` (the ``[[inputs]]`` tables) and
+    ``gains`` (``[gains.NAME]`` tables). Expressions are strings of the grammar or sympy
+    expressions (printed by :func:`verify.model.define.sympy_to_grammar`); numbers are exact
+    (strings, ints, Fractions, sympy rationals; floats are refused). See
+    :mod:`verify.model.define` (also for why there is no ``from_control``).
+
+    Parameters
+    ----------
+    name : str
+        The system name.
+    check : bool
+        Run the load-time checks (phi_u defined on the workspace, equilibrium, flatness); default True.
+    **fields
+        The tables, as above (:func:`verify.model.define.model_table`).
+
+    Returns
+    -------
+    FlatModel
+        With no folder (``folder`` None): its gains come from :meth:`verify.Gain.from_matrices`,
+        :func:`verify.lqr_gain`, :func:`verify.lmi_gain` or its ``gains`` tables.
+
+    Raises
+    ------
+    InputError, DimensionError
+        A malformed field (one line naming ``define_model('NAME')`` and the field), an unknown
+        keyword, a float, an unsupported sympy object.
+    IllPosedError, DomainError
+        As for :func:`load_model`: a workspace that misses the origin, phi_u undefined on the
+        workspace, maps that do not linearize the dynamics.
+    """
+    import inspect
+
+    from verify.model.define import model_table
+
+    allowed = [p for p in inspect.signature(model_table).parameters if p not in ("name", "source")]
+    unknown = sorted(set(fields) - set(allowed))
+    if unknown:
+        raise InputError(f"define_model({name!r}): unknown keyword(s) {', '.join(unknown)} (expected: {', '.join(allowed)})")
+    missing = [k for k in ("states", "network_inputs", "dynamics", "maps", "workspace") if k not in fields]
+    if missing:
+        raise InputError(f"define_model({name!r}): missing keyword(s) {', '.join(missing)}")
+    if not isinstance(name, str):
+        raise InputError(f"name: expected a string, found {type(name).__name__}")
+    source = f"define_model({name!r})"
+    raw = model_table(name, source=source, **fields)
+    spec = build_spec(raw, source=source)
+    model = FlatModel(spec, None)
+    if check:
+        validate_model(model)
+    logger.debug("defined %r in Python", model)
+    return model
 
 
 # ------------------------------------------------------------------------------------------------
