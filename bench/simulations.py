@@ -34,7 +34,7 @@ def run_all() -> list[dict]:
         for ctrl in ("clf", "erg", "fmpc", "qmpc"):
             buf = io.StringIO()
             with contextlib.redirect_stdout(buf):
-                rc = main(["simulate", "quad1d", "--controller", ctrl, "--case", str(case), "--json"])
+                rc = main(["simulate", "quad1d", "--controller", ctrl, "--case", str(case), "--json", "--trajectories"])
             if rc not in (0, 3):  # main has printed the reason on stderr
                 raise RunFailed(f"case {case} {ctrl}: verify simulate exited {rc}")
             out = json.loads(buf.getvalue())

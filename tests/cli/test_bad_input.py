@@ -345,7 +345,8 @@ def test_level_with_decay_reports_it(tmp_path: Path, capsys: pytest.CaptureFixtu
     rc, out, _ = run(capsys, "level", str(p), "--json")
     assert rc == 0
     res = json.loads(out)
-    assert res["geometric_only"] is False and res["decay"]["holds"] is True and res["decay"]["kappa"] == "0.01"
+    assert res["geometric_only"] is False and res["decay"]["holds"] is True and res["decay"]["kappa"] == 0.01
+    assert res["decay"]["kappa_exact"] == "0.01"  # the JSON rule: a number, and its exact spelling beside it
     assert "warning" not in res
     rc, out, _ = run(capsys, "level", str(p), "--geometric")  # harmless when the decay holds
     assert rc == 0 and "WARNING" not in out and "decay condition holds exactly" in out
@@ -670,9 +671,14 @@ def test_closed_stdout_ends_quietly() -> None:
 
 
 def test_v_certify_into_a_closed_pipe_neither_hangs_nor_relays_solver_logs() -> None:
-    rc, err = _run_with_closed_stdout("-v", "certify", "quad1d", "--config", "paper")
+    # --json: the whole run, its INFO logs on stderr, then the one JSON write meets the closed pipe
+    rc, err = _run_with_closed_stdout("-v", "certify", "quad1d", "--config", "paper", "--json")
     assert rc == EXIT_STDOUT_CLOSED
     assert "INFO verify." in err and "pyomo" not in err and "Traceback" not in err and "BrokenPipe" not in err
+    # without --json the stage lines stream: the first one meets the closed pipe and the run ends there, quietly
+    rc, err = _run_with_closed_stdout("-v", "certify", "quad1d", "--config", "paper")
+    assert rc == EXIT_STDOUT_CLOSED
+    assert "pyomo" not in err and "Traceback" not in err and "BrokenPipe" not in err
     done = subprocess.run([str(VERIFY), "-vv", "certify", "quad1d", "--config", "paper"], stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, timeout=180, cwd=Path(__file__).parents[1])
     assert done.returncode == 0 and b"DEBUG verify." in done.stderr and b"pyomo.contrib.appsi" in done.stderr

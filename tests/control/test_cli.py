@@ -11,7 +11,9 @@ from verify.cli.simulate import main
 
 from .conftest import PROOFS
 
-KEYS = {"dt", "t", "x", "u", "compute_ms", "constraint_ok", "converged", "applicable", "settings"}
+KEYS = {"dt", "compute_ms", "constraint_ok", "converged", "applicable", "settings"}
+#: The per-step data, printed only with --trajectories (after the summary).
+TRAJECTORIES = {"t", "x", "u"}
 
 
 def run_json(capsys, *argv):
@@ -21,8 +23,8 @@ def run_json(capsys, *argv):
 
 
 def test_erg_case_1_json(capsys):
-    code, d = run_json(capsys, "--controller", "erg", "--case", "1")
-    assert code == 0 and KEYS <= d.keys()
+    code, d = run_json(capsys, "--controller", "erg", "--case", "1", "--trajectories")
+    assert code == 0 and KEYS | TRAJECTORIES <= d.keys()
     assert d["applicable"] is True and d["dt"] == 0.02
     assert len(d["x"]) == len(d["u"]) + 1 == len(d["t"]) and d["x"][0] == [-2.0, -0.5, 0.085]
     assert {"max", "mean"} <= d["compute_ms"].keys()
@@ -51,7 +53,8 @@ def test_fmpc_with_an_unverified_certificate(capsys, tmp_path):
 
 def test_fmpc_short_run_with_a_given_horizon(capsys):
     pytest.importorskip("casadi")
-    code, d = run_json(capsys, "--controller", "fmpc", "--case", "1", "--horizon", "23", "--t-final", "0.5")
+    code, d = run_json(capsys, "--controller", "fmpc", "--case", "1", "--horizon", "23", "--t-final", "0.5",
+                       "--trajectories")
     assert code == 0 and d["settings"]["horizon_steps"] == 23 and len(d["u"]) == 25
     assert "horizon_search" not in d["settings"] and d["constraint_ok"] is True
 
@@ -91,7 +94,7 @@ def test_every_default_run(capsys, controller, case):
     if controller in ("fmpc", "qmpc"):
         pytest.importorskip("casadi")
     code, d = run_json(capsys, "--controller", controller, "--case", str(case))
-    assert code == 0 and KEYS <= d.keys() and d["constraint_ok"] and d["converged"]
+    assert code == 0 and KEYS <= d.keys() and d["constraint_ok"] and d["converged"] and not TRAJECTORIES & d.keys()
 
 
 # ------------------------------------------------------------------------------------------------

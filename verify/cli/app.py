@@ -5,6 +5,16 @@
 Every error is one line on stderr: ``verify CMD: error: FILE: FIELD: ...`` for bad input (exit 2),
 ``verify CMD: internal error (...)`` for a bug (exit 2; ``-vv`` shows the traceback). Output paths are
 checked before any work (:mod:`verify.files.outpaths`); input files are read strictly (:mod:`verify.files.jsonio`).
+
+JSON output. ``--json`` prints one JSON object on stdout, indented by one space, and the same rule
+holds for every subcommand: every numeric field is a JSON number (a float, or a list of floats), so
+a script reads ``level`` or ``epsilon`` the same way whichever subcommand printed it. Where the value
+is exact in a certificate or an input (a certified level, epsilon, u_bar, a workspace bound, a
+claimed epsilon), its exact spelling, the certificate's decimal or ``"p/q"`` string, is given beside
+it as ``<key>_exact`` (a list of strings beside a list of floats): the float is the nearest double,
+for reading; the ``_exact`` string is what was certified. Objects that are certificate data
+themselves (a certificate's ``summary``, an embedded network, the box-tree ``proof`` of an audited
+claim) are copied with the certificate format's own spelling (contracts section 3).
 """
 
 from __future__ import annotations
@@ -33,8 +43,10 @@ from verify.cli.common import (
     add_allow_pickle,
     command,
     emit_json,
+    exact_number_fields,
     int_in,
     positive_float,
+    set_progress_mode,
 )
 from verify.errors import CertificateRejected, SolverError, VerifyError
 from verify.files.outpaths import check_output_file
@@ -48,6 +60,11 @@ logger = logging.getLogger(__name__)
 
 def _emit(obj: dict[str, Any]) -> None:
     emit_json(obj, indent=1)
+
+
+def _with_exact(out: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``out[key]`` to the float form of the exact ``value`` and ``out[key + "_exact"]`` to its spelling."""
+    out[key], out[f"{key}_exact"] = exact_number_fields(value)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -67,14 +84,37 @@ def _floats(values: Sequence[str] | None, name: str) -> np.ndarray | None:
     return arr
 
 
+def _pattern(bits: Sequence[bool]) -> str:
+    """An activation pattern as a string of ``1`` (active) and ``0`` (inactive), in neuron order."""
+    return "".join("1" if a else "0" for a in bits)
+
+
+def _numbers(values: Sequence[float] | np.ndarray, digits: int = 6) -> str:
+    """Numbers as a reader writes them, ``-0.1, 0.25`` (``digits`` significant digits)."""
+    return ", ".join(f"{float(x):.{digits}g}" for x in values)
+
+
+def _load_named_network(path: str, inputs: Sequence[str] | None, *, allow_pickle: bool) -> Any:
+    """Load a network file with ``--inputs`` (for ONNX/torch files that carry no names); a file
+    without names and no ``--inputs`` is bad input whose message says how to give them."""
+    from verify.errors import InputError
+    from verify.network import load_network
+
+    try:
+        return load_network(path, inputs=None if inputs is None else list(inputs), allow_pickle=allow_pickle)
+    except InputError as exc:
+        if inputs is None and "does not name its inputs" in str(exc):
+            raise InputError(f"{exc}: give them with --inputs NAME ... (e.g. --inputs z1 z2 v)") from None
+        raise
+
+
 @command()
 def cmd_regions(args: argparse.Namespace) -> int:
     """Run ``verify regions``: count (and list) the full-dimensional activation regions of a network in a box."""
     from verify.errors import InputError
-    from verify.network import load_network
     from verify.regions import enumerate_regions
 
-    net = load_network(args.network, allow_pickle=args.allow_pickle)
+    net = _load_named_network(args.network, args.inputs, allow_pickle=args.allow_pickle)
     lo, hi = _floats(args.lower, "--lower"), _floats(args.upper, "--upper")
     if lo is None or hi is None:
         box = net.input_box
@@ -101,7 +141,7 @@ def cmd_regions(args: argparse.Namespace) -> int:
                 "seconds": dt,
                 "list": [
                     {
-                        "pattern": "".join("1" if a else "0" for a in r.pattern),
+                        "pattern": _pattern(r.pattern),
                         "interior_point": r.interior_point,
                         "affine": {"c": r.c, "c0": r.c0},
                         "facets": int(r.polytope.A.shape[0]),
@@ -116,6 +156,12 @@ def cmd_regions(args: argparse.Namespace) -> int:
         print(f"{len(regions)} full-dimensional activation regions of a {net.n_inputs}-"
               f"{'-'.join(map(str, net.hidden_sizes))}-1 network in the box "
               f"[{', '.join(f'{a:g}..{b:g}' for a, b in zip(lo, hi))}] ({dt:.3f} s)")
+        if args.list:
+            width = max(len("pattern"), sum(net.hidden_sizes))
+            print(f"  {'region':>6}  {'pattern':<{width}}  {'facets':>6}  interior point ({', '.join(net.inputs)})")
+            for k, r in enumerate(regions):
+                print(f"  {k:>6}  {_pattern(r.pattern):<{width}}  {int(r.polytope.A.shape[0]):>6}  "
+                      f"{_numbers(r.interior_point)}")
     return EXIT_OK
 
 
@@ -136,10 +182,10 @@ def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) ->
     """Train one network (and refit it unless ``--no-refit``); its figures and the network."""
     from verify.training import train_for_sup
 
-    bar = Progress(f"training {model.name} ({'-'.join(map(str, hidden))})")
-    tn = train_for_sup(model, hidden, seed=args.seed, mse_steps=args.mse_steps, minimax_steps=args.minimax_steps,
-                       restarts=args.restarts, refit=args.refit, progress=bar, jobs=_jobs(args))
-    bar.close()
+    with Progress(f"training {model.name} ({'-'.join(map(str, hidden))})") as bar:
+        tn = train_for_sup(model, hidden, seed=args.seed, mse_steps=args.mse_steps, minimax_steps=args.minimax_steps,
+                           restarts=args.restarts, refit=args.refit, progress=lambda f: bar.stage("torch", f),
+                           jobs=_jobs(args), refit_progress=bar.counter("minimax refit", "rounds"))
     return {"network": tn.network, **tn.summary()}
 
 
@@ -244,7 +290,7 @@ def _train_input(model: Any, args: argparse.Namespace) -> dict[str, Any]:
     n_eval = chosen["eval_grid_per_dim"]
     where = (f"a {n_eval}^{len(lo)} grid" if n_eval ** len(lo) <= MAX_GRID_POINTS else
              f"{MAX_GRID_POINTS} sampled points and the corners")
-    print(f"wrote {out}: {model.network_inputs} -> {chosen['hidden']} -> 1, sampled max error "
+    print(f"wrote {out}: {', '.join(model.network_inputs)} -> {'-'.join(map(str, chosen['hidden']))} -> 1, sampled max error "
           f"{chosen['sampled_max_error']:.3e} on {where} (a lower estimate of the sup, not a bound)")
     return summary
 
@@ -275,7 +321,9 @@ def cmd_level(args: argparse.Namespace) -> int:
     main_res = results[methods[0]]
     out: dict[str, Any] = main_res.to_dict()
     out["tightened_bound"] = problem.bound
-    out["decay"] = decay
+    out["decay"] = dict(decay)
+    if isinstance(decay.get("kappa"), str):  # the problem's exact kappa: a number and its spelling
+        _with_exact(out["decay"], "kappa", decay["kappa"])
     out["geometric_only"] = not decay["holds"]
     if not decay["holds"]:
         out["warning"] = GEOMETRIC_WARNING
@@ -305,6 +353,35 @@ def cmd_level(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: Default of ``verify certify --epsilon-target-ratio``: the error-bound tree is refined until the
+#: certified epsilon is at most this multiple of its witness (certify_model's ``epsilon_target_ratio``).
+EPSILON_TARGET_RATIO = 1.01
+
+
+def ratio_above_one(text: str) -> float:
+    """An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
+
+    Parameters
+    ----------
+    text
+        The option's value as typed.
+
+    Returns
+    -------
+    float
+        The ratio.
+    """
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number above 1, found {text!r}") from None
+    if not (math.isfinite(v) and v > 1):
+        raise argparse.ArgumentTypeError(f"expected a finite number above 1, found {text!r}")
+    return v
+
+
 #: What ``verify level --geometric`` says when K, P, kappa fail the decay condition.
 GEOMETRIC_WARNING = ("this level is purely geometric (E(P, c) lies inside the constraint set); it is NOT an "
                      "invariance certificate: trajectories under v = Kz may leave E(P, c)")
@@ -318,7 +395,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        result = check_file(args.certificate, jobs=args.jobs)
+        with Progress("verify check") as bar:
+            result = check_file(args.certificate, jobs=args.jobs, progress=bar.counter("kernel check", "leaves"))
     except CheckFailure as exc:
         if exc.link == "structure":  # not readable as a certificate: one line on stderr, exit 2
             msg = str(exc).removeprefix("structure: ")
@@ -358,42 +436,48 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_certify(args: argparse.Namespace) -> int:
     """Run ``verify certify``: Procedure 1 and the second pass (or the direct method), optionally writing the certificate."""
     from verify.certify.certificate import write_certificate
-    from verify.errors import Verdict
     from verify.certify.pipeline import certify_model
+    from verify.errors import InputError, Verdict
 
     out = check_output_file(args.out, option="--out") if args.out is not None else None
     if args.method == "direct" and args.network:
-        from verify.errors import InputError
-
         raise InputError("--network: the direct method certifies phi_u itself and takes no network")
     if args.rel_tol is not None and (args.method != "direct" or not args.rel_tol < 1):
-        from verify.errors import InputError
-
         raise InputError("--rel-tol: applies to --method direct, and must be below 1" if args.method == "direct"
                          else "--rel-tol: applies to --method direct only")
-    with parallel_engine(args) as engine:
-        bar = Progress("certifying")
+    if args.method == "direct":
+        for flag, given in (("--epsilon-target-ratio", args.epsilon_target_ratio is not None),
+                            ("--time-limit", args.time_limit is not None),
+                            ("--allow-model-mismatch", args.allow_model_mismatch)):
+            if given:
+                raise InputError(f"{flag}: applies to the network route only (the direct method has no network "
+                                 "and no error bound)")
+    # the stage lines stream on stdout as each stage ends (above the progress bars on stderr)
+    with parallel_engine(args) as engine, Progress("certifying") as bar:
+        on_line = None if args.json else bar.line
         if args.method == "direct":
             from verify.certify.direct import certify_direct_model
 
             outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain, engine=engine,
-                                           rel_tol=1e-3 if args.rel_tol is None else args.rel_tol)
+                                           rel_tol=1e-3 if args.rel_tol is None else args.rel_tol, on_line=on_line,
+                                           progress=bar.stage)
         else:
             outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
-                                    epsilon_rule=args.epsilon_rule, progress=bar.stage, engine=engine)
-        bar.close()
+                                    epsilon_rule=args.epsilon_rule, progress=bar.stage, engine=engine,
+                                    epsilon_target_ratio=(EPSILON_TARGET_RATIO if args.epsilon_target_ratio is None
+                                                          else args.epsilon_target_ratio),
+                                    time_limit=args.time_limit, allow_model_mismatch=args.allow_model_mismatch,
+                                    on_line=on_line)
     if out is not None:
         write_certificate(outcome.certificate, out)
     if args.json:
-        _emit({"status": outcome.status.value, "certificate": str(out) if out else None,
-               "level": outcome.certificate["level"],
-               "epsilon": outcome.certificate["epsilon"] if "epsilon" in outcome.certificate else
-               [c["epsilon"] for c in outcome.certificate["constraints"]],
-               "reason": outcome.certificate.get("reason"), "timings": outcome.timings,
-               "summary": outcome.certificate.get("summary")})
+        cert = outcome.certificate
+        res: dict[str, Any] = {"status": outcome.status.value, "certificate": str(out) if out else None}
+        _with_exact(res, "level", cert["level"])
+        _with_exact(res, "epsilon", cert["epsilon"] if "epsilon" in cert else [c["epsilon"] for c in cert["constraints"]])
+        res.update({"reason": cert.get("reason"), "timings": outcome.timings, "summary": cert.get("summary")})
+        _emit(res)
     else:
-        for line in outcome.lines:
-            print(line)
         total = sum(outcome.timings.values())
         print(f"time: {total:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in outcome.timings.items()) + ")")
         if out is not None:
@@ -415,16 +499,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="-v: the toolkit's INFO logs; -vv: its DEBUG logs, the solvers' logs (Pyomo, HiGHS) and "
                         "the traceback of an error")
-    p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    p.add_argument("--version", action="version", version=version_line(),
+                   help="print the version (verify (flatcert) X.Y.Z) and exit")
+    p.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr (no progress bars)")
+    p.add_argument("--progress", action="store_true", default=False,
+                   help="show progress bars on stderr even when it is not a terminal (-q turns them off)")
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=Parser)
 
     r = sub.add_parser("regions", help="full-dimensional activation regions of a network inside a box")
     r.add_argument("network", help="network file (JSON, ONNX or torch)")
+    r.add_argument("--inputs", nargs="+", metavar="NAME",
+                   help="the network's input names, in order, for a file that carries none (ONNX without the "
+                        "'inputs' metadata property, torch files); e.g. --inputs z2 z3 v")
     r.add_argument("--lower", nargs="+", metavar="X", help="one lower bound per network input")
     r.add_argument("--upper", nargs="+", metavar="X", help="one upper bound per network input")
     add_allow_pickle(r)
     r.add_argument("--json", action="store_true", help="print one JSON object")
-    r.add_argument("--list", action="store_true", help="with --json: include every region")
+    r.add_argument("--list", action="store_true",
+                   help="also list every region: its activation pattern, number of facets and an interior point "
+                        "(with --json: under \"list\", with its affine piece)")
     r.set_defaults(func=cmd_regions)
 
     t = sub.add_parser("train", help="train the ReLU approximation of a model's phi_u")
@@ -447,7 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--input", metavar="NAME", help="train only this input's network (models with several inputs; "
                                                   "default: every input, each into its configured file)")
     t.add_argument("--out", help="output file (default: the model's network file)")
-    t.add_argument("--json", action="store_true")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=cmd_train)
 
     sw = sub.add_parser("sweep", help="train and certify one network per width: how large a network is needed")
@@ -465,11 +558,18 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=int_in(1, 256), default=None, help="worker processes for the training restarts")
     sw.add_argument("--no-reference", action="store_true", help="skip the direct route's reference level")
     sw.add_argument("--out", help="folder for the networks, certificates, sweep.json and sweep.png")
-    sw.add_argument("--json", action="store_true")
+    sw.add_argument("--json", action="store_true", help="print one JSON object")
     add_parallel_options(sw)
     sw.set_defaults(func=cmd_sweep)
 
-    lv = sub.add_parser("level", help="the largest invariant level for a problem file (contracts section 4)")
+    lv = sub.add_parser(
+        "level", help="the largest invariant level for a problem file (a network-described constraint, no model)",
+        description="The largest level c such that E(P, c) = {z : z'Pz <= c} lies in the workspace and in\n"
+                    "|network| <= u_bar/u_scale - epsilon (a floating-point optimum; `verify certify` proves one).",
+        epilog="A problem file (JSON) holds a certificate's keys minus level, level_upper, status, epsilon_lower, system:\n"
+               "model, network, workspace, u_bar, u_scale, epsilon (taken as given), A, B, K, P, kappa.\n"
+               f"Example: {LEVEL_EXAMPLE} (from the shipped certificate proofs/quad1d.json).",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     lv.add_argument("problem", help="problem JSON file")
     lv.add_argument("--method", choices=["qp", "miqp", "both", "scip"], default="qp",
                     help="per-region QPs, branch-and-bound MIQP over the big-M encoding, both (cross-check), "
@@ -478,12 +578,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="compute the level even when K, P, kappa fail the decay condition (or kappa <= 0); the "
                          "result is then purely geometric (E(P, c) inside the constraint set), NOT an invariance "
                          "certificate, and the output says so")
-    lv.add_argument("--json", action="store_true")
+    lv.add_argument("--json", action="store_true", help="print one JSON object")
     lv.set_defaults(func=cmd_level)
 
     ck = sub.add_parser("check", help="the independent exact checker: exit 0 only if every link holds")
     ck.add_argument("certificate", help="certificate JSON file")
-    ck.add_argument("--json", action="store_true")
+    ck.add_argument("--json", action="store_true", help="print one JSON object")
     ck.add_argument("--jobs", type=int_in(1, 256), default=1,
                     help="worker processes checking the leaves of large proof trees (default 1; the verdict "
                          "does not depend on it)")
@@ -504,8 +604,17 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--rel-tol", type=positive_float, default=None, metavar="R",
                     help="--method direct: target relative gap between the certified and the refuted level "
                          "(default 1e-3; below 1, smaller is tighter and slower)")
+    ce.add_argument("--epsilon-target-ratio", type=ratio_above_one, default=None, metavar="R",
+                    help="refine the error-bound tree until the certified epsilon is at most R times its witness "
+                         f"(default {EPSILON_TARGET_RATIO}; above 1, smaller is tighter and slower)")
+    ce.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
+                    help="seconds shared among the stages that take a limit (default: none): a stage it stops "
+                         "leaves a valid but looser error bound (the output says so) or makes the run inconclusive "
+                         "(exit 3); a run stopped by it is never verified without the kernel's proof")
+    ce.add_argument("--allow-model-mismatch", action="store_true",
+                    help="use a network whose `model` field names another model (default: refuse, exit 2)")
     ce.add_argument("--out", help="certificate file to write")
-    ce.add_argument("--json", action="store_true")
+    ce.add_argument("--json", action="store_true", help="print one JSON object")
     add_parallel_options(ce)
     ce.set_defaults(func=cmd_certify)
 
@@ -518,6 +627,23 @@ def build_parser() -> argparse.ArgumentParser:
     add_report_parser(sub)
     add_audit_parser(sub)
     return p
+
+
+def version_line() -> str:
+    """What ``verify --version`` prints.
+
+    Returns
+    -------
+    str
+        ``verify (flatcert) X.Y.Z``, the version from :data:`verify.__version__`.
+    """
+    from verify import __version__
+
+    return f"verify (flatcert) {__version__}"
+
+
+#: The example problem file named by ``verify level --help`` (relative to the repository).
+LEVEL_EXAMPLE = "examples/level/quad1d_problem.json"
 
 
 def configure_logging(verbose: int, quiet: bool) -> None:
@@ -598,6 +724,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.print_help(sys.stderr)
             return EXIT_BAD_INPUT
         configure_logging(args.verbose, args.quiet)
+        set_progress_mode("off" if args.quiet else "on" if args.progress else "auto")
         code = _run(args)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's shutdown
         return code

@@ -16,7 +16,7 @@ import shlex
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from verify.cli.common import EXIT_OK, add_allow_pickle, command, emit_json
+from verify.cli.common import EXIT_OK, add_allow_pickle, command, emit_json, positive_float
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.audit import AuditResult
@@ -25,7 +25,7 @@ __all__ = ["add_audit_parser", "add_report_parser", "cmd_audit", "cmd_report"]
 
 
 def _emit(obj: dict[str, Any]) -> None:
-    emit_json(obj, indent=None)
+    emit_json(obj, indent=1)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -103,8 +103,9 @@ def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
     a.add_argument("--config", help="named configuration of the model (its workspace is used)")
     a.add_argument("--claimed-epsilon", metavar="E", help="a claimed bound of |phi_u/u_scale - network| on the workspace")
     a.add_argument("--gain", metavar="NAME", help="gain preset: also the largest certified level and the tightness ratio")
-    a.add_argument("--time-limit", type=float, default=120.0, metavar="S",
-                   help="seconds for deciding the claim (default 120); running out is undecided (exit 3)")
+    a.add_argument("--time-limit", type=positive_float, default=120.0, metavar="S",
+                   help="seconds for deciding the claim (default 120; a positive number); running out is undecided "
+                        "(exit 3), never a claim that holds")
     a.add_argument("--report", metavar="DIR", help="also write an HTML report (with --gain: of the certificate, "
                                                     "written beside it as certificate.json) and audit.json")
     add_allow_pickle(a)
@@ -133,11 +134,12 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
     if args.report:
         check_output_dir(args.report, option="--report")  # before the audit, which may take minutes
-    from verify.cli.common import parallel_engine
+    from verify.cli.common import Progress, parallel_engine
 
-    with parallel_engine(args) as engine:
+    with parallel_engine(args) as engine, Progress("auditing") as bar:
         res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
-                            gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle, engine=engine)
+                            gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle, engine=engine,
+                            progress=bar.stage)
     out = res.to_dict()
     if args.report:
         out["report"] = _write_audit_report(res, out, args)

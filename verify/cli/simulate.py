@@ -1,7 +1,11 @@
 """``verify simulate``: the closed-loop simulation subcommand (wired into :mod:`verify.cli.app`).
 
 ``verify simulate MODEL --controller clf|erg|fmpc|qmpc|nominal (--case 1|2 | --x0 X ...) [--gain NAME]
-[--json] [--dt S] [--t-final S] [--certificate F] [--horizon N] [--step H] [--trace]``
+[--json [--trajectories] [--trace]] [--dt S] [--t-final S] [--certificate F] [--horizon N] [--step H]``
+
+``--json`` prints the summary (model, controller, case, settings, constraint check, convergence,
+compute time, peak input, ...); the trajectories ``t``, ``x``, ``u`` come last and only with
+``--trajectories`` (``--trace`` adds the per-step diagnostics, and the trajectories they belong to).
 
 Any model, with m >= 1 inputs (docs/multi_input.md): ``--x0`` gives the initial state (n numbers),
 ``--case`` a paper scenario where the model defines them (Quad1D). ``--gain NAME`` picks the CLF
@@ -26,7 +30,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from verify.cli.common import EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json, int_in, positive_float
+from verify.cli.common import (EXIT_BAD_INPUT, EXIT_NOT_APPLICABLE, EXIT_OK, EXIT_REFUTED, Parser, Progress, emit_json,
+                               exact_number_fields, int_in, positive_float)
 
 __all__ = ["add_simulate_parser", "cmd_simulate", "main"]
 
@@ -60,7 +65,10 @@ def add_simulate_parser(sub: Any) -> argparse.ArgumentParser:
                         "FMPC: proofs/MODEL_fmpc.json; qMPC uses none)")
     s.add_argument("--horizon", type=int_in(1, MAX_HORIZON), metavar="N", help="MPC intervals (default: shortest feasible from x(0) plus a margin)")
     s.add_argument("--step", type=positive_float, default=DEFAULT_MPC_STEP, help=f"MPC prediction interval in s (default {DEFAULT_MPC_STEP})")
-    s.add_argument("--trace", action="store_true", help="with --json: include per-step controller diagnostics")
+    s.add_argument("--trajectories", action="store_true",
+                   help="with --json: also the sample times t, states x and inputs u of every step (after the summary)")
+    s.add_argument("--trace", action="store_true",
+                   help="with --json: also the per-step controller diagnostics (implies --trajectories)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_simulate)
     return s
@@ -79,6 +87,37 @@ def _finite(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [_finite(v) for v in obj]
     return obj
+
+
+#: Settings the controllers record as exact strings (the certificate's level and kappa): printed by
+#: the JSON rule of :mod:`verify.cli.app`, a number and ``<key>_exact``.
+EXACT_SETTINGS = ("level", "terminal_level", "kappa")
+
+
+def _exact_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` with each exact string of :data:`EXACT_SETTINGS` (also in its ``certificate``
+    record) as a float beside its ``_exact`` spelling; everything else unchanged."""
+
+    out: dict[str, Any] = {}
+    for key, value in settings.items():
+        if key in EXACT_SETTINGS and isinstance(value, str):
+            out[key], out[f"{key}_exact"] = exact_number_fields(value, keep_spelling=False)
+        elif key == "certificate" and isinstance(value, dict):
+            out[key] = _exact_settings(value)
+        else:
+            out[key] = value
+    return out
+
+
+def _insert_after(d: dict[str, Any], after: str, key: str, value: Any) -> dict[str, Any]:
+    """A copy of ``d`` with ``key: value`` placed right after the key ``after`` (at the end if absent)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out[k] = v
+        if k == after:
+            out[key] = value
+    out.setdefault(key, value)
+    return out
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -100,22 +139,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if x0 is not None and (len(x0) != model.n or not all(math.isfinite(v) for v in x0)):
         raise InputError(f"--x0: expected {model.n} finite numbers ({', '.join(model.state_names)}), found {list(x0)}")
     label = f"simulate {args.controller}" + (f" case {args.case}" if args.case else "")
-    bar = Progress(label)
     try:
-        res = run(model, args.controller, case=args.case if x0 is None else None, x0=x0, dt=args.dt,
-                  t_final=args.t_final, certificate=args.certificate, horizon=args.horizon,
-                  step=args.step, progress=bar, gain=args.gain)
+        with Progress(label) as bar:
+            res = run(model, args.controller, case=args.case if x0 is None else None, x0=x0, dt=args.dt,
+                      t_final=args.t_final, certificate=args.certificate, horizon=args.horizon,
+                      step=args.step, progress=bar, gain=args.gain)
     except NotApplicableError as exc:
-        out = {"applicable": False, "controller": args.controller, "case": args.case, "reason": exc.reason}
+        out = {"model": model.name, "controller": args.controller, "case": args.case, "applicable": False,
+               "reason": exc.reason}
         if args.json:
             _emit(out)
         else:
             print(f"{args.controller}: not applicable: {exc.reason}")
         return EXIT_NOT_APPLICABLE
-    bar.close()
-    d = res.to_dict(include_trace=bool(args.trace))
-    d["case"] = args.case if x0 is None else None
-    d["model"] = model.name
+    full = res.to_dict(include_trace=bool(args.trace), include_trajectories=bool(args.trajectories or args.trace))
+    full["settings"] = _exact_settings(full["settings"])
+
+    exact_bounds = [model.for_input(j).u_bar_exact for j in range(model.m)]  # the model's exact u_bar
+    full = dict(_insert_after(full, "u_bar", "u_bar_exact",
+                              exact_number_fields(exact_bounds[0] if res.m == 1 else exact_bounds)[1]))
+    d = {"model": model.name, "controller": args.controller, "case": args.case if x0 is None else None, **full}
     code = EXIT_OK if res.constraint_ok else EXIT_REFUTED
     if res.m > 1:
         bound = ", ".join(f"|{nm}| <= {b:g}" for nm, b in zip(res.inputs, res.u_bar))
@@ -132,7 +175,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     c = d["compute_ms"]
     st = d["settings"]
     horizon = f", horizon N = {st['horizon_steps']} x {st['prediction_step_s']:g} s" if "horizon_steps" in st else ""
-    print(f"{args.controller} on {model.name}" + (f" case {args.case}" if d["case"] else f" from x0 = {list(x0 or ())}")
+    print(f"{args.controller} on {model.name}" + (f" case {args.case}" if d["case"] else
+                                                   f" from x0 = [{', '.join(f'{v:g}' for v in x0 or ())}]")
           + f": {d['steps']} steps of {res.dt:g} s{horizon}")
     print(f"  compute time per step: mean {c['mean']:.4f} ms, max {c['max']:.4f} ms (first {c['first']:.4f} ms)")
     print(f"  constraint {bound}: {'ok' if res.constraint_ok else 'VIOLATED'} (max {peak})")

@@ -210,7 +210,7 @@ class CLFController:
         return kernel, compile_function("mu_K", fm.xargs, w.lines)
 
     def solve_qp(self, s: float, b: Sequence[float], ud: Sequence[float]) -> tuple[tuple[float, ...] | None, str]:
-        """min ||u - u_d||^2 s.t. b'u <= s, |u_j| <= u_bar_j (m > 1). Returns (u or None, status):
+        """min ||u - u_d||^2 s.t. b'u <= s, ``|u_j| <= u_bar_j`` (m > 1). Returns (u or None, status):
         ``"inactive"`` (u_d is feasible: the minimiser, no solve), ``"box"`` (b = 0 and s >= 0:
         u_d clipped to the box), ``"optimal"`` (HiGHS; clipped to the box), or the solver's failure
         status (``"infeasible"``...) with None."""

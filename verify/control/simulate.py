@@ -107,7 +107,7 @@ class SimulationResult:
 
     @property
     def max_abs_u(self) -> Any:
-        """max_k |u_k| (a float), or per input (a list) for m > 1."""
+        """``max_k |u_k|`` (a float), or per input (a list) for m > 1."""
         if self.u.ndim == 1:
             return float(np.abs(self.u).max()) if self.u.size else 0.0
         return (np.abs(self.u).max(axis=0) if self.u.size else np.zeros(self.m)).tolist()
@@ -120,13 +120,19 @@ class SimulationResult:
         return {"max": float(c.max()), "mean": float(c.mean()), "median": float(np.median(c)),
                 "first": float(c[0]), "max_after_first": float(c[1:].max()) if c.size > 1 else float("nan")}
 
-    def to_dict(self, *, include_trace: bool = True) -> dict[str, Any]:
+    def to_dict(self, *, include_trace: bool = True, include_trajectories: bool = True) -> dict[str, Any]:
         """The run as a JSON-serialisable dict (the ``verify simulate --json`` object).
+
+        The summary comes first (controller, settings, constraint check, convergence, compute
+        time, peak input, ...), the per-step data last: the trajectories ``t``, ``x``, ``u`` and
+        the controller's ``trace``.
 
         Parameters
         ----------
-        include_trace
-            Include the per-step diagnostics.
+        include_trace : bool
+            Include the per-step diagnostics (``trace``).
+        include_trajectories : bool
+            Include the sample times, states and inputs (``t``, ``x``, ``u``).
 
         Returns
         -------
@@ -134,25 +140,26 @@ class SimulationResult:
             Plain lists, numbers and strings.
         """
         d: dict[str, Any] = {
-            "applicable": True,
             "controller": self.controller,
-            "dt": self.dt,
-            "steps": int(self.u.size),
-            "t": self.t.tolist(),
-            "x": self.x.tolist(),
-            "u": self.u.tolist(),
-            "u_bar": self.u_bar if self.u.ndim == 1 else list(self.u_bar),
-            "max_abs_u": self.max_abs_u,
-            "compute_ms": self.compute_ms,
-            "constraint_ok": self.constraint_ok,
-            "violations": self.violations,
-            "converged": self.converged,
-            "final_inf_norm": float(np.abs(self.x[-1]).max()),
             "settings": self.settings,
-            "plant": {"integrator": "scipy DOP853", "rtol": PLANT_RTOL, "atol": PLANT_ATOL, "hold": "zero-order"},
+            "constraint_ok": self.constraint_ok,
+            "converged": self.converged,
+            "compute_ms": self.compute_ms,
+            "max_abs_u": self.max_abs_u,
+            "u_bar": self.u_bar if self.u.ndim == 1 else list(self.u_bar),
         }
         if self.inputs:
             d["inputs"] = list(self.inputs)
+        d.update({
+            "violations": self.violations,
+            "final_inf_norm": float(np.abs(self.x[-1]).max()),
+            "applicable": True,
+            "dt": self.dt,
+            "steps": int(self.u.shape[0]),  # sample periods (rows of u, also for m > 1 inputs)
+            "plant": {"integrator": "scipy DOP853", "rtol": PLANT_RTOL, "atol": PLANT_ATOL, "hold": "zero-order"},
+        })
+        if include_trajectories:
+            d.update({"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist()})
         if include_trace:
             d["trace"] = self.trace
         return d

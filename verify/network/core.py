@@ -214,7 +214,7 @@ def input_names(n_in: int, inputs: Sequence[str] | None, where: str) -> tuple[st
     if inputs is None:
         raise InputError(f"{where}: this format does not name its inputs; pass the input names (e.g. the model's)")
     if len(inputs) != n_in:
-        raise InputError(f"{where}: the network takes {n_in} inputs, but {len(inputs)} names were given ({list(inputs)})")
+        raise InputError(f"{where}: the network takes {n_in} inputs, but {len(inputs)} names were given ({', '.join(map(str, inputs))})")
     return tuple(inputs)
 
 

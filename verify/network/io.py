@@ -34,7 +34,7 @@ def load_network(path: str | Path, *, inputs: Sequence[str] | None = None, allow
         return load_torch(p, inputs=inputs, allow_pickle=allow_pickle)
     net = ReluNetwork.from_dict(read_json(p, what="network file"), source=str(p))
     if inputs is not None and tuple(inputs) != net.inputs:
-        raise InputError(f"{p}.inputs: expected {list(inputs)}, found {list(net.inputs)}")
+        raise InputError(f"{p}.inputs: expected {', '.join(inputs)}, found {', '.join(net.inputs)}")
     return net
 
 

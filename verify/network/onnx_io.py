@@ -3,12 +3,19 @@
 The ``onnx`` package parses the protobuf; onnxruntime is not needed here (the tests use it as an
 independent reference). Input names come from the ``inputs`` metadata property written by
 :func:`save_onnx`, or from the caller (e.g. the model's network inputs).
+
+Files written by :func:`save_onnx` are read by onnxruntime and by OMLT's
+``omlt.io.load_onnx_neural_network`` (tested in ``tests/network/test_onnx_interop.py``: the same
+outputs, and the same maximum of OMLT's big-M formulation as :func:`verify.encoding.output_range`).
+The reader accepts more than the writer writes (MatMul + Add, Gemm attributes left at their
+defaults, ``alpha``/``beta`` other than 1).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -126,32 +133,61 @@ def load_onnx(path: Path, *, inputs: Sequence[str] | None) -> ReluNetwork:
                          f"{str(exc).splitlines()[0] if str(exc) else 'malformed graph'})") from None
 
 
+#: The ONNX operator set and IR version :func:`save_onnx` writes (Gemm-13 and Relu-13 in double
+#: precision; read by onnxruntime >= 1.17 and by OMLT's ``load_onnx_neural_network``).
+ONNX_OPSET = 13
+ONNX_IR_VERSION = 8
+
+
 def save_onnx(net: ReluNetwork, path: str | Path) -> None:
-    """Write the network as an ONNX graph of Gemm/Relu nodes (float64), with an ``inputs``
-    metadata property holding the input names."""
+    """Write the network as an ONNX graph of Gemm and Relu nodes in float64.
+
+    The graph is the one other tools expect of a dense ReLU network: one input ``input`` of shape
+    ``[batch, n_inputs]`` (a symbolic batch dimension), one output ``output`` of shape
+    ``[batch, 1]``, the weights and biases as initialisers (not graph inputs), and every Gemm
+    with all four attributes spelled out (``alpha = beta = 1``, ``transA = 0``, ``transB = 1``:
+    the weight initialiser is stored out x in, as in the JSON format). OMLT's reader requires the
+    explicit attributes (it reads ``alpha`` and ``beta`` without defaults). The input names go
+    into the ``inputs`` metadata property, read back by :func:`load_onnx`.
+
+    Parameters
+    ----------
+    net : ReluNetwork
+        The network to write.
+    path : str or Path
+        The ``.onnx`` file (replaced).
+
+    Raises
+    ------
+    InputError
+        When the ``onnx`` package is not installed.
+    """
     onnx = _onnx()
     from onnx import TensorProto, helper, numpy_helper
 
     nodes, inits = [], []
     cur = "input"
+    last = len(net.weights) - 1
     for k, (W, b) in enumerate(zip(net.weights, net.biases)):
         inits.append(numpy_helper.from_array(np.array(W, dtype=np.float64), f"W{k}"))
         inits.append(numpy_helper.from_array(np.array(b, dtype=np.float64), f"b{k}"))
-        out = f"h{k}"
-        nodes.append(helper.make_node("Gemm", [cur, f"W{k}", f"b{k}"], [out], transB=1, name=f"gemm{k}"))
+        out = "output" if k == last else f"h{k}"
+        nodes.append(helper.make_node("Gemm", [cur, f"W{k}", f"b{k}"], [out], name=f"gemm{k}",
+                                      alpha=1.0, beta=1.0, transA=0, transB=1))
         cur = out
-        if k < len(net.weights) - 1:
+        if k < last:
             nodes.append(helper.make_node("Relu", [cur], [f"r{k}"], name=f"relu{k}"))
             cur = f"r{k}"
     graph = helper.make_graph(
         nodes,
         "relu_network",
-        [helper.make_tensor_value_info("input", TensorProto.DOUBLE, [None, net.n_inputs])],
-        [helper.make_tensor_value_info(cur, TensorProto.DOUBLE, [None, 1])],
+        [helper.make_tensor_value_info("input", TensorProto.DOUBLE, ["batch", net.n_inputs])],
+        [helper.make_tensor_value_info(cur, TensorProto.DOUBLE, ["batch", 1])],
         initializer=inits,
     )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
-    model.ir_version = 8
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", ONNX_OPSET)],
+                              producer_name="flatcert")
+    model.ir_version = ONNX_IR_VERSION
     helper.set_model_props(model, {"inputs": ",".join(net.inputs)})
-    onnx.checker.check_model(model)
+    onnx.checker.check_model(model, full_check=True)
     onnx.save(model, str(path))
