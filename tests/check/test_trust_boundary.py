@@ -249,3 +249,22 @@ def test_check_error_bound(paper: dict[str, Any]) -> None:
     with pytest.raises(CheckFailure) as exc:
         check_error_bound(load_exact(json.dumps(dict(claim, extra=1))))
     assert exc.value.link == "structure"
+
+
+def test_exact_numbers_take_ascii_digits_only() -> None:
+    """A decimal or ratio string spelled with other scripts' digits (``"٣.٥"``) is not a number of the
+    format: the kernel refuses it instead of reading it as 7/2 (Python's ``\\d`` and ``int`` accept them)."""
+    import json as _json
+    from pathlib import Path as _Path
+
+    from verify.check import CheckFailure as _Failure, check_certificate as _check, load_exact as _load
+    from verify.check.numbers import num as _num
+
+    assert _num("3.5", "level") == _num("7/2", "level")
+    for text in ("٣.٥", "١/٢", "1.٥"):
+        with pytest.raises(_Failure):
+            _num(text, "level")
+    data = _json.loads((_Path(__file__).parents[2] / "proofs" / "quad1d.json").read_text())
+    data["level"] = "١.٦"
+    with pytest.raises(_Failure):
+        _check(_load(_json.dumps(data)))

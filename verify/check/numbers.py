@@ -47,8 +47,8 @@ MAX_STATES = 24           #: flat coordinates n (exact elimination on n x n matr
 MAX_NEURONS = 4096        #: hidden neurons of the network, all layers together
 MAX_LAYERS = 32           #: layers of the network
 
-_NUMBER = re.compile(r"([+-]?)(\d*)\.?(\d*)(?:[eE]([+-]?\d+))?\Z")
-_RATIO = re.compile(r"[+-]?(\d+)/(\d+)\Z")
+_NUMBER = re.compile(r"([+-]?)(\d*)\.?(\d*)(?:[eE]([+-]?\d+))?\Z", re.ASCII)  # ASCII digits only: "٣" is not a digit here
+_RATIO = re.compile(r"[+-]?(\d+)/(\d+)\Z", re.ASCII)
 
 
 class _BadNumber:
