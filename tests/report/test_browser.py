@@ -1,4 +1,5 @@
-"""The report rendered by headless Chromium: every image loads, no console error.
+"""The report rendered by headless Chromium: every image loads, no console error, and a
+screenshot of the page (saved beside the report) has the window's size and is not blank.
 
 Marked ``browser`` and skipped when ``/usr/bin/chromium`` is missing (CI does not install it;
 ``make report-check`` does). The page itself has no script: the test renders a copy with a small
@@ -15,6 +16,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .conftest import CHROMIUM
@@ -73,7 +75,7 @@ def probe(index: Path) -> tuple[dict[str, str], str]:
     return attrs, console
 
 
-def test_report_renders_with_every_image(paper_report, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_report_renders_with_every_image(paper_report) -> None:  # type: ignore[no-untyped-def]
     res, _ = paper_report
     attrs, console = probe(res.index)
     assert attrs.get("data-probe") == "done", attrs
@@ -81,11 +83,57 @@ def test_report_renders_with_every_image(paper_report, tmp_path: Path) -> None: 
     assert attrs["data-broken"] == "", f"images that did not load: {attrs['data-broken']}"
     assert attrs["data-errors"] == "", f"errors while loading: {attrs['data-errors']}"
     assert console == "", f"console output: {console}"
-    shot = tmp_path / "report.png"
-    r = chromium("--window-size=1280,4000", f"--screenshot={shot}", res.index.as_uri())
-    assert r.returncode == 0 and shot.is_file() and shot.stat().st_size > 50_000
+
+
+#: The browser window of the screenshot (width, height in CSS pixels; device scale factor 1).
+WINDOW = (1280, 2400)
+#: A screenshot is "not blank" when the standard deviation of its grey levels (0-255) exceeds this
+#: and more than :data:`MIN_INK` of its pixels differ from the most common (background) value.
+MIN_STD = 8.0
+MIN_INK = 0.02
+
+
+def screenshot(url: str, shot: Path, window: tuple[int, int] = WINDOW) -> np.ndarray:
+    """Screenshot of ``url`` in headless Chromium at ``window``, written to ``shot``; its pixels
+    (height x width x channels, uint8)."""
+    from PIL import Image
+
+    r = chromium(f"--window-size={window[0]},{window[1]}", "--virtual-time-budget=10000",
+                 f"--screenshot={shot}", url)
+    assert r.returncode == 0 and shot.is_file(), f"no screenshot (rc {r.returncode}): {r.stderr[-2000:]}"
+    with Image.open(shot) as im:
+        assert im.format == "PNG"
+        return np.asarray(im.convert("RGB"))
+
+
+def blankness(pixels: np.ndarray) -> tuple[float, float]:
+    """(standard deviation of the grey levels, fraction of pixels off the background grey level)."""
+    grey = pixels.astype(float) @ np.array([0.299, 0.587, 0.114])
+    values, counts = np.unique(np.round(grey).astype(int), return_counts=True)
+    background = values[np.argmax(counts)]
+    return float(grey.std()), float(np.mean(np.abs(grey - background) > 8))
+
+
+def test_screenshot_of_the_report(paper_report) -> None:  # type: ignore[no-untyped-def]
+    """The page as a reader sees it: a PNG of the window's size beside the report, not blank."""
+    res, out = paper_report
+    shot = out.parent / "report-screenshot.png"  # beside the report folder (its content stays the report's)
+    pixels = screenshot(res.index.as_uri(), shot)
+    assert pixels.shape[:2] == (WINDOW[1], WINDOW[0])
+    std, ink = blankness(pixels)
+    assert std > MIN_STD and ink > MIN_INK, f"the screenshot looks blank (std {std:.2f}, ink {ink:.4f})"
     keep = Path(tempfile.gettempdir()) / "verify-report-screenshot.png"
     shutil.copy(shot, keep)  # for a human look; not part of the verdict
+
+
+def test_a_blank_page_is_detected(tmp_path: Path) -> None:
+    """Negative control: a page with nothing on it fails the blankness check."""
+    page = tmp_path / "blank.html"
+    page.write_text("<!doctype html><html><head><meta charset='utf-8'></head><body></body></html>", encoding="utf-8")
+    pixels = screenshot(page.as_uri(), tmp_path / "blank.png", (640, 480))
+    assert pixels.shape[:2] == (480, 640)
+    std, ink = blankness(pixels)
+    assert std <= MIN_STD and ink <= MIN_INK, (std, ink)
 
 
 def test_probe_detects_a_missing_image(paper_report, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

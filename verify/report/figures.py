@@ -59,6 +59,13 @@ COLORS = ("#4C72B0", "#DD8452", "#55A868", "#C44E52", "#8172B3", "#937860", "#DA
           "#CCB974", "#64B5CD")
 
 
+#: Colour of the input bounds ±u_bar (:func:`fig_controllers`, the input panels): a dark grey that
+#: no trajectory or controller is drawn in.
+BOUND_COLOR = "0.15"
+
+#: The 3-D panels' box is drawn at this fraction of its cell (room for the axis labels).
+ZOOM_3D = 0.82
+
 #: Slices of Z_K are taken through (1 - this) times the touch point, inside the set.
 SLICE_INSET = 0.01
 
@@ -102,6 +109,19 @@ def _figure_doc(func: Any) -> Any:
 
 def _color(i: int) -> str:
     return COLORS[i % len(COLORS)]
+
+
+def _axes3d(fig: Any, *args: Any) -> Any:
+    """A 3-D Axes in ``fig.add_subplot(*args)``, its box shrunk to :data:`ZOOM_3D` of its cell:
+    constrained layout does not see a 3-D Axes' labels, and the z label (drawn right of the box)
+    would otherwise leave the canvas or run into the next panel."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax = fig.add_subplot(*args, projection="3d")
+    ax.set_box_aspect(None, zoom=ZOOM_3D)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # fewer ticks: a small box's tick labels do not crowd
+        axis.set_major_locator(MaxNLocator(nbins=5))
+    return ax
 
 
 def _figure(w: float, h: float) -> Any:
@@ -172,7 +192,7 @@ def fig_network(subject: Subject, an: Analysis, path: Path) -> str:
         raise Skip("one network input: nothing to slice")
     if d == 2:
         fig = _figure(10.5, 4.4)
-        ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+        ax3 = _axes3d(fig, 1, 2, 1)
         GX, GY, X = _slice_grid(subject, (0, 1), np.zeros(2), res=61)
         N = net.forward(X).reshape(GX.shape)
         ax3.plot_surface(GX, GY, N, cmap="viridis", alpha=0.85, linewidth=0, antialiased=True)
@@ -212,7 +232,7 @@ def fig_network(subject: Subject, an: Analysis, path: Path) -> str:
             if have_model:
                 T = _target(subject, X).reshape(GX.shape)
                 ax.contour(GX, GY, T, levels=levels, colors="w", linewidths=0.9, linestyles="dashed")
-        fig.colorbar(pcm, ax=ax, shrink=0.85)
+        fig.colorbar(pcm, ax=ax, shrink=0.85, label="network output N")
         ax.set_title(f"network, {names[k]} = {val:.3g}")
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
@@ -393,7 +413,7 @@ def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
     if n != 3:
         raise Skip(f"Z_K is {n}-dimensional: only 2-D and 3-D sets are drawn")
     fig = _figure(13.0, 4.6)
-    axs = [fig.add_subplot(1, 3, k + 1, projection="3d") for k in range(3)]
+    axs = [_axes3d(fig, 1, 3, k + 1) for k in range(3)]
     for r, piece in enumerate(an.zk):
         faces = geo.polytope_faces(piece.A, piece.b, lo, hi)
         if faces:
@@ -420,8 +440,7 @@ def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
         axs[2].plot_surface(X, Y, Z, color="#55A868", alpha=0.55, linewidth=0)
     if zstar is not None:
         axs[2].scatter([zstar[0]], [zstar[1]], [zstar[2]], color="k", marker="*", s=60)
-    titles = (f"Z_K: {len(an.zk)} pieces", f"boundary: {nb} facet parts\n(red: network bound, blue: workspace)",
-              f"E(P, {level:.6g}) ⊂ Z_K (zoom)")
+    titles = (f"Z_K: {len(an.zk)} pieces", f"boundary of Z_K: {nb} facet parts", f"E(P, {level:.6g}) ⊂ Z_K (zoom)")
     for k, (ax, t) in enumerate(zip(axs, titles)):
         a, b = (lo, hi) if k < 2 else (zlo, zhi)
         ax.set_xlim(a[0], b[0])
@@ -431,10 +450,20 @@ def fig_zk(subject: Subject, an: Analysis, path: Path) -> str:
         ax.set_ylabel(names[1])
         ax.set_zlabel(names[2])
         ax.set_title(t)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[Any] = [Patch(facecolor=col, alpha=0.45, edgecolor="k", label=f"boundary: {kind}")
+                          for kind, col in (_facet_kind("output"), _facet_kind("lower")) if kind in seen]
+    handles.append(Patch(facecolor="#55A868", alpha=0.55, label=f"E(P, {level:.6g})"))
+    if zstar is not None:
+        handles.append(Line2D([], [], color="k", marker="*", linestyle="none", markersize=8,
+                              label="touch point (level_upper)"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     _save(fig, path)
     return ("Left: Z_K = {z : (z, Kz) ∈ V~} in the flat coordinates, one colour per piece. Middle: its boundary "
-            "(red: the network's tightened bound, blue: the workspace faces; facets shared by two pieces are not "
-            "boundary). Right: the certified ellipsoid E(P, level) inside Z_K; the star is the point where the level "
+            "(red: the network's tightened bound, blue: the workspace faces, as in the legend; facets shared by two "
+            "pieces are not boundary). Right: the certified ellipsoid E(P, level) inside Z_K; the star is the point where the level "
             "is attained (level_upper). Paper Fig. Quad1DBall.")
 
 
@@ -524,7 +553,7 @@ def _input_panel(ax: Any, t: np.ndarray, u: np.ndarray, u_bar: float, name: str,
     for k in range(u.shape[1]):
         ax.plot(t, u[:, k] / u_bar, color=_color(k), linewidth=0.9)
     for s in (1, -1):
-        ax.axhline(s, color="r", linestyle="--", linewidth=1.0)
+        ax.axhline(s, color=BOUND_COLOR, linestyle=(0, (6, 3)), linewidth=1.1, zorder=1)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{name}(t) / u_bar")
     ax.set_ylim(-1.15, 1.15)
@@ -543,7 +572,7 @@ def fig_invariance(subject: Subject, an: Analysis, path: Path) -> str:
     sn = model.state_names
     fig = _figure(13.0, 4.2)
     if n == 3:
-        ax = fig.add_subplot(1, 3, 1, projection="3d")
+        ax = _axes3d(fig, 1, 3, 1)
         _x_k_wireframe(ax, model, P, tr.level)
         for k in range(tr.x.shape[1]):
             ax.plot(tr.x[:, k, 0], tr.x[:, k, 1], tr.x[:, k, 2], color=_color(k), linewidth=1.0)
@@ -586,6 +615,75 @@ def worst_leaf(subject: Subject) -> dict[str, Any] | None:
     return w
 
 
+#: Workspace panels are drawn this fraction of the box's width beyond it on each side, so that a
+#: marker on the boundary (the witness often is on a corner) is drawn whole.
+PANEL_PAD = 0.04
+
+
+def _padded_limits(ax: Any, subject: Subject, axes: tuple[int, int]) -> None:
+    """Limits of a panel over the workspace in the inputs ``axes``, padded by :data:`PANEL_PAD`."""
+    for k, setter in zip(axes, (ax.set_xlim, ax.set_ylim)):
+        lo, hi = float(subject.lower[k]), float(subject.upper[k])
+        pad = PANEL_PAD * (hi - lo)
+        setter(lo - pad, hi + pad)
+
+
+def _integer_axis(axis: Any) -> None:
+    """Ticks at integers only (depths, counts on a linear axis)."""
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))  # one tick, not fractions, on a narrow view
+
+
+def count_ticks(vmin: float, vmax: float) -> list[float]:
+    """Ticks of a logarithmic count axis over ``[vmin, vmax]``: the counts 1, 2, 5, 10, 20, 50, ...
+    inside it, or, where fewer than three of those fall inside (less than a decade), the integers
+    inside it (all of them up to five, else those a linear integer locator picks); integers
+    either way, and none when no integer lies inside.
+
+    Parameters
+    ----------
+    vmin, vmax : float
+        The axis' view interval (either order).
+
+    Returns
+    -------
+    list of float
+        The tick values, increasing.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    lo, hi = sorted((float(vmin), float(vmax)))
+    lo, hi = max(lo, 1.0), max(hi, 1.0)
+    top = math.ceil(math.log10(hi)) + 1
+    ticks = [float(m * 10 ** e) for e in range(top + 1) for m in (1, 2, 5) if lo <= m * 10 ** e <= hi]
+    if len(ticks) >= 3:
+        return ticks
+    ints = range(math.ceil(lo), math.floor(hi) + 1)
+    if len(ints) <= 5:
+        return [float(v) for v in ints]
+    return [float(v) for v in MaxNLocator(nbins=4, integer=True).tick_values(lo, hi)
+            if lo <= v <= hi and float(v).is_integer()]
+
+
+def _count_axis(axis: Any) -> None:
+    """A logarithmic count axis with integer ticks (:func:`count_ticks`) labelled as plain numbers
+    instead of powers of ten; minor ticks unlabelled."""
+    from matplotlib.ticker import FuncFormatter, Locator, NullFormatter
+
+    class _Counts(Locator):  # type: ignore[misc]
+        def __call__(self) -> list[float]:
+            assert self.axis is not None  # set by set_major_locator
+            return self.tick_values(*self.axis.get_view_interval())
+
+        def tick_values(self, vmin: float, vmax: float) -> list[float]:
+            return count_ticks(vmin, vmax)
+
+    axis.set_major_locator(_Counts())
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:,.0f}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 @_figure_doc
 def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
     """Draw the error-bound box tree: its leaves in the two inputs where they are finest, and the depth histogram."""
@@ -607,6 +705,8 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
     ax1.set_xlabel("depth (bisections)")
     ax1.set_ylabel("leaf boxes")
     ax1.set_yscale("log")
+    _integer_axis(ax1.xaxis)
+    _count_axis(ax1.yaxis)
     ax1.set_title(f"{tree.leaves} leaves, depth ≤ {tree.max_depth}")
     ax2 = fig.add_subplot(1, 3, 2)
     if d >= 2:
@@ -618,7 +718,7 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
                                    range=[[subject.lower[i], subject.upper[i]], [subject.lower[j], subject.upper[j]]])
         H = np.where(H > 0, H, np.nan)
         pcm = ax2.pcolormesh(xe, ye, H.T, cmap="viridis", norm=LogNorm(vmin=1, vmax=max(2.0, float(np.nanmax(H)))))
-        fig.colorbar(pcm, ax=ax2, shrink=0.85, label="leaf boxes per cell")
+        _count_axis(fig.colorbar(pcm, ax=ax2, shrink=0.85, label="leaf boxes per cell").ax.yaxis)
         if wl is not None:
             wlo, whi = np.asarray(wl["lower"], dtype=float), np.asarray(wl["upper"], dtype=float)
             ax2.add_patch(Rectangle((wlo[i], wlo[j]), whi[i] - wlo[i], whi[j] - wlo[j], fill=False, edgecolor="r",
@@ -627,11 +727,10 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
                      markeredgecolor="r", markeredgewidth=1.5, label="worst leaf", clip_on=False, zorder=5)
         if wit is not None:
             ax2.plot(wit[i], wit[j], "r*", markersize=11, label="witness", clip_on=False, zorder=6)
-        ax2.set_xlim(subject.lower[i], subject.upper[i])
-        ax2.set_ylim(subject.lower[j], subject.upper[j])
+        _padded_limits(ax2, subject, (i, j))
         ax2.set_xlabel(names[i])
         ax2.set_ylabel(names[j])
-        ax2.legend(loc="lower left", fontsize=7)
+        ax2.legend(loc="best", fontsize=7)  # "best" keeps clear of the markers (the witness is often on a corner)
         ax2.set_title("where the leaves are (projected)")
         ax3 = fig.add_subplot(1, 3, 3)
         if subject.model is not None:
@@ -644,6 +743,7 @@ def fig_epsilon(subject: Subject, an: Analysis, path: Path) -> str:
                 ax3.plot(wit[i], wit[j], "c*", markersize=11, clip_on=False, zorder=6)
             rest = [k for k in range(d) if k not in axes]
             where = ", ".join(f"{names[k]} = {fixed[k]:.4g}" for k in rest)
+            _padded_limits(ax3, subject, (i, j))
             ax3.set_title(f"error on the slice {where}" if where else "error")
             ax3.set_xlabel(names[i])
             ax3.set_ylabel(names[j])
@@ -806,9 +906,44 @@ def fig_multigains(subject: Subject, an: Analysis, path: Path) -> str:
 # ------------------------------------------------------------------------------------------------
 # Fig. CompareControllers (optional): simulations from `verify simulate`
 # ------------------------------------------------------------------------------------------------
+#: Line styles and markers of the controllers in :func:`fig_controllers` (one per controller, in
+#: name order), so that no run hides another where their curves coincide.
+CONTROLLER_STYLES: tuple[tuple[Any, str], ...] = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "D"),
+                                                   ((0, (5, 1, 1, 1)), "v"), ((0, (1, 1)), "P"))
+
+
+def _uses_certificate(run: Mapping[str, Any]) -> bool:
+    """Whether a simulation run's controller relies on a certificate the kernel found verified
+    (``settings.certificate.status``, written by ``verify simulate``)."""
+    settings = run.get("settings")
+    cert = settings.get("certificate") if isinstance(settings, Mapping) else None
+    return isinstance(cert, Mapping) and cert.get("status") == "verified"
+
+
+def axis_label(name: str) -> str:
+    """The axis label of a model's state or input ``name``: the name and its unit.
+
+    Model files (``model.toml``) declare no units, so the unit is written as "model units" (the
+    units the model's parameters and ``u_bar`` are given in).
+
+    Parameters
+    ----------
+    name : str
+        A state or input name of the model.
+
+    Returns
+    -------
+    str
+        ``"name [model units]"``.
+    """
+    return f"{name} [model units]"
+
+
 @_figure_doc
 def fig_controllers(subject: Subject, an: Analysis, path: Path) -> str:
     """Draw the simulated closed-loop runs of the controllers (states and input) from the simulations file."""
+    from matplotlib.lines import Line2D
+
     sims = an.simulations
     if not sims:
         raise Skip("no simulations file")
@@ -817,30 +952,53 @@ def fig_controllers(subject: Subject, an: Analysis, path: Path) -> str:
         raise Skip("no applicable simulation run with a trajectory")
     cases = sorted({str(r.get("case", "?")) for r in runs})
     ctrls = sorted({str(r["controller"]) for r in runs})
-    fig = _figure(11.0, 3.4 * len(cases))
+    certified = {str(r["controller"]) for r in runs if _uses_certificate(r)}
+    # the runs on a certificate are drawn last (on top), each controller in its own colour, line style and marker
+    runs = sorted(runs, key=lambda r: (str(r["controller"]) in certified, ctrls.index(str(r["controller"]))))
+    state = subject.model.state_names[0] if subject.model is not None else "x1"
+    inp = subject.model.input_name if subject.model is not None else "u"
+    fig = _figure(11.0, 3.4 * len(cases) + 0.6)
     for ci, case in enumerate(cases):
         ax1 = fig.add_subplot(len(cases), 2, 2 * ci + 1)
         ax2 = fig.add_subplot(len(cases), 2, 2 * ci + 2)
         for r in runs:
             if str(r.get("case", "?")) != case:
                 continue
-            col = _color(ctrls.index(str(r["controller"])))
+            c = ctrls.index(str(r["controller"]))
+            ls, mk = CONTROLLER_STYLES[c % len(CONTROLLER_STYLES)]
+            z = 3 if str(r["controller"]) in certified else 2
             t = np.asarray(r["t"], dtype=float)
             x = np.asarray(r["x"], dtype=float)
-            ax1.plot(t[: len(x)], x[: len(t), 0], color=col, label=str(r["controller"]))
+            every = max(1, len(t) // 12)
+            kw = {"color": _color(c), "linestyle": ls, "linewidth": 1.4, "alpha": 0.9, "zorder": z}
+            ax1.plot(t[: len(x)], x[: len(t), 0], marker=mk, markevery=(c * every // max(len(ctrls), 1), every),
+                     markersize=4, **kw)
             if r.get("u") is not None:
                 u = np.asarray(r["u"], dtype=float)
-                ax2.step(t[: len(u)], u[: len(t)], where="post", color=col, label=str(r["controller"]))
-        for s in (1, -1):
-            ax2.axhline(s * subject.u_bar, color="r", linestyle="--", linewidth=1.0)
-        ax1.set_title(f"case {case}: first state")
-        ax2.set_title(f"case {case}: input (±u_bar dashed)")
-        ax1.set_xlabel("t [s]")
-        ax2.set_xlabel("t [s]")
-        ax1.legend(loc="best", fontsize=7)
+                ax2.step(t[: len(u)], u[: len(t)], where="post", **kw)
+                ax2.plot(t[: len(u)], u[: len(t)], linestyle="none", marker=mk, markersize=4, color=_color(c),
+                         markevery=(c * every // max(len(ctrls), 1), every), alpha=0.9, zorder=z)
+        for s_ in (1, -1):
+            ax2.axhline(s_ * subject.u_bar, color=BOUND_COLOR, linestyle=(0, (6, 3)), linewidth=1.1, zorder=1)
+        ax1.set_title(f"case {case}: {state}(t)")
+        ax2.set_title(f"case {case}: {inp}(t) against ±u_bar")
+        for ax in (ax1, ax2):
+            ax.set_xlabel("t [s]")
+        ax1.set_ylabel(axis_label(state))
+        ax2.set_ylabel(axis_label(inp))
+    handles = []
+    for c, name in enumerate(ctrls):
+        ls, mk = CONTROLLER_STYLES[c % len(CONTROLLER_STYLES)]
+        handles.append(Line2D([], [], color=_color(c), linestyle=ls, marker=mk, markersize=4,
+                              label=name + (" (verified certificate)" if name in certified else "")))
+    handles.append(Line2D([], [], color=BOUND_COLOR, linestyle=(0, (6, 3)), linewidth=1.1,
+                          label=f"input bound ±u_bar = ±{subject.u_bar:g}"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3), fontsize=8, frameon=False)
     _save(fig, path)
-    return ("Closed-loop simulations of the controllers using the certificate (from the simulations file): the first "
-            "state and the applied input against the bound. Paper Fig. CompareControllers.")
+    return (f"Closed-loop simulations of the controllers (from the simulations file): the first state {state} and "
+            f"the applied input {inp} against the bound ±u_bar (dark dashed lines), one colour, line style and marker "
+            "per controller; the controllers that rely on a verified certificate are drawn on top. Paper Fig. "
+            "CompareControllers.")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -907,6 +1065,8 @@ def fig_direct_tree(subject: Subject, an: Analysis, path: Path) -> str:
         bottom += cnt
     ax1.set_xlabel("depth (bisections)")
     ax1.set_ylabel("leaf boxes")
+    _integer_axis(ax1.xaxis)
+    _integer_axis(ax1.yaxis)
     ax1.legend(fontsize=7)
     ax1.set_title(f"{tree.leaves} leaves, depth ≤ {tree.max_depth}")
     if n >= 2:
@@ -925,7 +1085,7 @@ def fig_direct_tree(subject: Subject, an: Analysis, path: Path) -> str:
         H = np.where(H > 0, H, np.nan)
         pcm = ax2.pcolormesh(xe, ye, H.T, cmap="viridis",
                              norm=LogNorm(vmin=1, vmax=max(2.0, float(np.nanmax(H)) if np.isfinite(H).any() else 2.0)))
-        fig.colorbar(pcm, ax=ax2, shrink=0.85, label="inside leaves per cell")
+        _count_axis(fig.colorbar(pcm, ax=ax2, shrink=0.85, label="inside leaves per cell").ax.yaxis)
         ell = geo.ellipsoid_projection(P, float(subject.level or 0.0), (i, j)) if n > 2 else geo.ellipse_outline(
             P, float(subject.level or 0.0))
         if len(ell):
@@ -1230,7 +1390,7 @@ def _trajectory_panel(fig: Any, rows: int, cols: int, index: int, subject: Subje
     P = np.asarray(subject.gain.P)
     sn = model.state_names
     if n == 3:
-        ax = fig.add_subplot(rows, cols, index, projection="3d")
+        ax = _axes3d(fig, rows, cols, index)
         _x_k_wireframe(ax, model, P, tr.level)
         for k in range(tr.x.shape[1]):
             ax.plot(tr.x[:, k, 0], tr.x[:, k, 1], tr.x[:, k, 2], color=_color(k), linewidth=1.0)
