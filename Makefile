@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: test test-slow test-all certify proofs simulations report-check bench lint typecheck clean
+.PHONY: test test-slow test-all certify proofs simulations report-check bench lint typecheck docs clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -60,6 +60,11 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_errorbound.py
 	$(BIN)/python bench/bench_direct.py
 	$(BIN)/python bench/bench_control.py
+
+## the documentation site (Sphinx; warnings are errors) into docs/_build/html
+docs: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[docs]'
+	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
 
 typecheck: $(STAMP)
 	$(BIN)/python -m pip install -q mypy
