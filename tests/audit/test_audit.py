@@ -268,3 +268,22 @@ def test_the_claim_is_checked_by_the_kernels_public_error_bound_check(paper_mode
     with pytest.raises(CheckFailure) as exc:
         kernel_check_epsilon(paper_model, paper_net, str(Fraction(eps.epsilon) / 2), eps.tree)
     assert exc.value.link == "epsilon"
+
+
+def test_a_network_trained_for_another_model_is_refused_unless_allowed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The network's ``model`` field names another model: one line, exit 2, before any work; with
+    ``--allow-model-mismatch`` the audit runs and says so."""
+    import json as _json
+
+    from verify.cli.app import main as _main
+
+    data = _json.loads((ROOT / "models" / "quad1d" / "network.json").read_text())
+    data["model"] = "aircraft"
+    net = tmp_path / "relabelled.json"
+    net.write_text(_json.dumps(data))
+    assert _main(["audit", str(net), "--model", "quad1d", "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "trained for 'aircraft'" in err[0] and "--allow-model-mismatch" in err[0]
+    assert _main(["audit", str(net), "--model", "quad1d", "--json", "--allow-model-mismatch"]) == 0
+    out = _json.loads(capsys.readouterr().out)
+    assert any("aircraft" in w for w in out.get("warnings", [])), out.get("warnings")

@@ -78,7 +78,8 @@ class LevelOutcome:
 
 
 def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, network_path: Path,
-                    model: FlatModel, progress: Callable[[str, float], None] | None = None) -> tuple[LevelOutcome, Gain]:
+                    model: FlatModel, progress: Callable[[str, float], None] | None = None,
+                    allow_model_mismatch: bool = False) -> tuple[LevelOutcome, Gain]:
     """The certified level of ``verify certify`` for a gain preset, and its tightness ratio.
 
     Parameters
@@ -97,6 +98,8 @@ def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, ne
         Called as ``progress(stage, fraction)``: ``"level: STAGE"`` for each stage of
         :func:`verify.certify.pipeline.certify_model`, then ``"level: ray cast"`` (0, then 1). It
         changes nothing computed.
+    allow_model_mismatch
+        Passed to :func:`~verify.certify.pipeline.certify_model` (a network trained for another model).
 
     Returns
     -------
@@ -118,7 +121,8 @@ def level_for_gain(model_arg: str | Path, config: str | None, gain_name: str, ne
     if gain is None:
         raise InputError(f"--gain: the model {model.name} has no folder with gains.toml")
     outcome = certify_model(str(model_arg), config=config, gain_name=gain_name, network_path=str(network_path),
-                            progress=None if progress is None else (lambda stage, f: progress(f"level: {stage}", f)))
+                            progress=None if progress is None else (lambda stage, f: progress(f"level: {stage}", f)),
+                            allow_model_mismatch=allow_model_mismatch)
     cert = outcome.certificate
     status = outcome.status.value
     level = float(Fraction(cert["level"])) if status == "verified" else None

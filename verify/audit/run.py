@@ -39,7 +39,8 @@ __all__ = ["EPSILON_TARGET_RATIO", "RANGE_AGREEMENT_RTOL", "audit_network"]
 def audit_network(network_path: str | Path, model_arg: str | Path, *, config: str | None = None,
                   claimed_epsilon: str | float | Fraction | None = None, gain: str | None = None,
                   time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False,
-                  engine: Engine | None = None, progress: Callable[[str, float], None] | None = None) -> AuditResult:
+                  engine: Engine | None = None, progress: Callable[[str, float], None] | None = None,
+                  allow_model_mismatch: bool = False) -> AuditResult:
     """Audit a network file against a model (see :mod:`verify.audit`).
 
     Parameters
@@ -72,6 +73,9 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         :func:`decide_claim` (``"claim: refined epsilon"``, ``"claim: kernel check"``, ``"claim:
         error search"``), with ``gain`` ``"level: STAGE"`` for each stage of the pipeline and
         ``"level: ray cast"``. It changes nothing computed.
+    allow_model_mismatch
+        Audit a network whose metadata ``model`` names another model (default: refused with one
+        line, exit 2, before any work; a network without the field is accepted).
 
     Raises
     ------
@@ -95,6 +99,12 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
         raise InputError(f"--model: verify audit takes a single-input model; {model.name} has {model.m} inputs "
                          f"(certify its networks together with verify certify {model.name})")
     net, fmt, names_from = load_audited_network(network_path, model, allow_pickle=allow_pickle)
+    from verify.certify.outcome import check_trained_for
+
+    # a network recording another model is refused before any work (as by verify certify)
+    mismatch = check_trained_for(net, model, str(network_path), allow=allow_model_mismatch)
+    if mismatch is not None:
+        warnings.append(mismatch)
     timings["load"] = time.perf_counter() - t
     lo, hi = model.workspace
     box = net.input_box
@@ -131,7 +141,8 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
     level = None
     if gain is not None:
         t = time.perf_counter()
-        level, _ = level_for_gain(model_arg, config, gain, Path(network_path), model, progress=progress)
+        level, _ = level_for_gain(model_arg, config, gain, Path(network_path), model, progress=progress,
+                                  allow_model_mismatch=allow_model_mismatch)
         timings["level"] = time.perf_counter() - t
     lo_e, hi_e = model.workspace_exact
     return AuditResult(

@@ -109,6 +109,8 @@ def add_audit_parser(sub: Any) -> argparse.ArgumentParser:
     a.add_argument("--report", metavar="DIR", help="also write an HTML report (with --gain: of the certificate, "
                                                     "written beside it as certificate.json) and audit.json")
     add_allow_pickle(a)
+    a.add_argument("--allow-model-mismatch", action="store_true",
+                   help="audit a network whose `model` field names another model (default: refuse, exit 2)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     from verify.cli.common import add_parallel_options
 
@@ -139,7 +141,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     with parallel_engine(args) as engine, Progress("auditing") as bar:
         res = audit_network(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
                             gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle, engine=engine,
-                            progress=bar.stage)
+                            progress=bar.stage, allow_model_mismatch=args.allow_model_mismatch)
     out = res.to_dict()
     if args.report:
         out["report"] = _write_audit_report(res, out, args)

@@ -481,7 +481,7 @@ def audit_section(audit: Mapping[str, Any] | None) -> str:
         ("certified ε / witness", f"{audit.get('epsilon_exact')} / {fmt((audit.get('epsilon_lower') or {}).get('value'), 10)}"),
     ]
     if "claim" in audit:
-        rows.append(("claimed ε", f"{audit.get('claimed_epsilon')}: {str(audit['claim']).upper()} — {audit.get('reason')}"))
+        rows.append(("claimed ε", f"{audit.get('claimed_epsilon_exact', audit.get('claimed_epsilon'))}: {str(audit['claim']).upper()} — {audit.get('reason')}"))
         cx = audit.get("counterexample")
         if cx:
             rows.append(("counterexample", (f"point {fmt(cx.get('point'), 10)} ({', '.join(audit.get('inputs', []))}), "
