@@ -30,5 +30,5 @@ def test_readme_python_block_runs_and_reproduces_the_shipped_certificate(tmp_pat
     for code in blocks:
         exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - the README's own code
     out = capsys.readouterr().out
-X
+    assert out.strip() == "verified 168269311011/100000000000 28769/12500000"  # what the README's comment says
     assert (tmp_path / "quad1d.json").read_bytes() == (ROOT / "proofs" / "quad1d.json").read_bytes()
