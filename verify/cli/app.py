@@ -45,6 +45,7 @@ from verify.cli.common import (
     emit_json,
     exact_number_fields,
     int_in,
+    float_above,
     positive_float,
     set_progress_mode,
 )
@@ -358,28 +359,8 @@ def cmd_level(args: argparse.Namespace) -> int:
 EPSILON_TARGET_RATIO = 1.01
 
 
-def ratio_above_one(text: str) -> float:
-    """An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
-
-    Parameters
-    ----------
-    text
-        The option's value as typed.
-
-    Returns
-    -------
-    float
-        The ratio.
-    """
-    import math
-
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number above 1, found {text!r}") from None
-    if not (math.isfinite(v) and v > 1):
-        raise argparse.ArgumentTypeError(f"expected a finite number above 1, found {text!r}")
-    return v
+#: An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
+ratio_above_one = float_above(1.0)
 
 
 #: What ``verify level --geometric`` says when K, P, kappa fail the decay condition.

@@ -36,6 +36,7 @@ __all__ = [
     "command",
     "emit_json",
     "exact_number_fields",
+    "float_above",
     "get_progress_mode",
     "int_in",
     "json_default",
@@ -156,15 +157,35 @@ def int_in(lo: int, hi: int) -> Callable[[str], int]:
     return parse
 
 
-def positive_float(text: str) -> float:
-    """An argparse type: a finite positive number (usage error, exit 2, otherwise)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
-    return v
+def float_above(bound: float) -> Callable[[str], float]:
+    """An argparse type: a finite number above ``bound`` (usage error, exit 2, otherwise).
+
+    Parameters
+    ----------
+    bound
+        The exclusive lower limit (0 for :func:`positive_float`, 1 for a ratio above one).
+
+    Returns
+    -------
+    callable
+        ``text -> float``, raising :class:`argparse.ArgumentTypeError` for anything else.
+    """
+    what = "a positive number" if bound == 0 else f"a finite number above {bound:g}"
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, found {text!r}") from None
+        if not (math.isfinite(v) and v > bound):
+            raise argparse.ArgumentTypeError(f"expected {what}, found {text!r}")
+        return v
+
+    return parse
+
+
+#: An argparse type: a finite positive number (usage error, exit 2, otherwise).
+positive_float = float_above(0.0)
 
 
 def json_default(o: object) -> Any:
