@@ -260,6 +260,13 @@ def _train_input(model: Any, args: argparse.Namespace) -> dict[str, Any]:
     for hidden in candidates:
         tried.append(_train_one(model, args, hidden))
         logger.info("width %s: sampled max error %.4g", hidden, tried[-1]["sampled_max_error"])
+        if not args.json:  # each width's line as soon as it is trained (the selection may take minutes)
+            t = tried[-1]
+            rf = t["minimax_refit"]
+            extra = (f" (minimax refit: {t['sampled_max_error_before_refit']:.3e} -> {t['sampled_max_error']:.3e}, "
+                     f"{rf['rounds']} exchange rounds)") if rf else ""
+            print(f"{label.strip()} width {'-'.join(map(str, t['hidden']))}: sampled max error "
+                  f"{t['sampled_max_error']:.3e}{extra}, {t['seconds']:.1f} s".lstrip(), flush=True)
         if target is not None and tried[-1]["sampled_max_error"] <= target:
             break
     chosen = tried[-1] if target is None or tried[-1]["sampled_max_error"] <= target else min(tried, key=lambda t: t["sampled_max_error"])
@@ -276,11 +283,6 @@ def _train_input(model: Any, args: argparse.Namespace) -> dict[str, Any]:
         summary["input"] = model.input_name
     if args.json:
         return summary
-    for t in tried:
-        rf = t["minimax_refit"]
-        extra = (f" (minimax refit: {t['sampled_max_error_before_refit']:.3e} -> {t['sampled_max_error']:.3e}, "
-                 f"{rf['rounds']} exchange rounds)") if rf else ""
-        print(f"{label.strip()} width {'-'.join(map(str, t['hidden']))}: sampled max error {t['sampled_max_error']:.3e}{extra}, {t['seconds']:.1f} s")
     if target is not None:
         print(f"target sampled max error {target:.3e}: " + (
             f"met at width {'-'.join(map(str, chosen['hidden']))}" if met else
