@@ -17,7 +17,10 @@ Modules
     :class:`DirectResult`);
 :mod:`.enclosure`
     the rigorous primitives (:class:`DirectProblem`): enclosures of phi_u over boxes and at points,
-    tangent-plane bounds of z'Pz, the dyadic root box;
+    the inside-leaf decision, tangent-plane bounds of z'Pz, the dyadic root box;
+:mod:`.leafrule`
+    the trusted kernel's own inside-leaf rule, which closes every inside leaf
+    (:class:`KernelInsideRule`): the tree claims only what the kernel accepts;
 :mod:`.fixed`
     the fixed-level depth-first branch and bound (:func:`certify_direct`);
 :mod:`.raycast`
@@ -33,6 +36,7 @@ The certificate (``verify certify --method direct``) is assembled in :mod:`verif
 
 from verify.direct.enclosure import DirectProblem, box_qp, check_level, lower_below
 from verify.direct.fixed import BOUNDARY_PROBES, DIRECT_MAX_BOXES, certify_direct
+from verify.direct.leafrule import KernelInsideRule
 from verify.direct.raycast import RAY_DIRECTIONS, RAY_GRID, RAY_T_MAX, ray_cast_limit
 from verify.direct.results import (
     LEAF_KINDS,
@@ -48,16 +52,17 @@ from verify.direct.tree import replay_direct_tree
 
 __all__ = [
     "BOUNDARY_PROBES",
-    "Counterexample",
     "DIRECT_MAX_BOXES",
-    "DirectCheck",
-    "DirectProblem",
-    "DirectResult",
     "LEAF_KINDS",
-    "Point",
     "RAY_DIRECTIONS",
     "RAY_GRID",
     "RAY_T_MAX",
+    "Counterexample",
+    "DirectCheck",
+    "DirectProblem",
+    "DirectResult",
+    "KernelInsideRule",
+    "Point",
     "RayCastResult",
     "box_qp",
     "certify_direct",

@@ -5,6 +5,9 @@ r"""The rigorous primitives of the direct route, for one model and gain (:class:
   :math:`\phi_u(m, Km) + \sum_i D_i(B)\,[-h_i, h_i]`, :math:`D_i = \partial_{z_i}\phi_u +
   K_i\,\partial_v\phi_u` (either raises on a possible domain violation: such a box cannot be
   closed as inside);
+- the decision that closes a box as ``inside`` (:meth:`DirectProblem.inside_leaf`): that enclosure
+  proposes, the trusted kernel's own rule on the same exact box decides
+  (:class:`~verify.direct.leafrule.KernelInsideRule`), so the tree claims only what the kernel accepts;
 - a rigorous lower bound of :math:`z'Pz` over a box by the tangent plane at the float minimiser
   :math:`z_0` (:func:`box_qp`): :math:`z'Pz \ge 2 z_0'Pz - z_0'Pz_0`, evaluated in ``arb`` with the
   exact P;
@@ -21,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from flint import arb, ctx, fmpq
 
+from verify.direct.leafrule import KernelInsideRule
 from verify.direct.results import Counterexample, Point
 from verify.errors import DimensionError, IllPosedError, InputError
 from verify.model import ExprDomainError, Interval, diff, eval_interval, eval_numpy
@@ -116,6 +120,8 @@ class DirectProblem:
         self._K_iv = [Interval.point(k) for k in self.K_q]
         self._ubar_iv = Interval.point(self.u_bar_q)
         self.cholesky = np.linalg.cholesky(P)
+        self._gain = gain
+        self._kernel_rule: KernelInsideRule | None = None  # built on first use (ray casting needs none)
 
     # -- floats ----------------------------------------------------------------------------------
     def phi_float(self, Z: np.ndarray) -> np.ndarray:
@@ -174,17 +180,22 @@ class DirectProblem:
         """Rigorous: the enclosure lies within [-u_bar, u_bar]."""
         return bool(enc.lo >= -self._ubar_iv.lo and enc.hi <= self._ubar_iv.lo)
 
-    def box_enclosure(self, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval | None, Interval | None, np.ndarray | None]:
+    def box_enclosure(self, lo: np.ndarray, hi: np.ndarray, *, mean_value: bool = False,
+                      ) -> tuple[Interval | None, Interval | None, np.ndarray | None]:
         """Rigorous enclosure of phi_u(z, Kz) over the box (natural extension intersected with the
         mean-value form). Returns (enclosure or None when possibly undefined, midpoint enclosure or
-        None, magnitudes of the enclosed partial derivatives D_i or None)."""
+        None, magnitudes of the enclosed partial derivatives D_i or None).
+
+        This enclosure proposes; it does not close a leaf (:meth:`inside_leaf` does). The mean-value
+        form is skipped when the natural extension already lies within +-u_bar, unless
+        ``mean_value`` (the derivative magnitudes are then wanted for a split)."""
         zi = [Interval(arb(float(a)), arb(float(b))) for a, b in zip(lo, hi)]
         env = self._env(zi)
         try:
             nat: Interval | None = eval_interval(self.expr, env)
         except ExprDomainError:
             nat = None
-        if nat is not None and self.inside(nat):
+        if nat is not None and self.inside(nat) and not mean_value:
             return nat, None, None
         mid = 0.5 * (lo + hi)  # exact: dyadic endpoints (see max_depth)
         pm, _ = self.point_enclosure(mid)
@@ -211,6 +222,42 @@ class DirectProblem:
         lo_e = max(nat.lo, enc.lo)
         hi_e = min(nat.hi, enc.hi)
         return Interval(lo_e, hi_e), pm, mags
+
+    def kernel_inside(self, lo: np.ndarray, hi: np.ndarray) -> bool:
+        """The trusted kernel's rule for an ``inside`` leaf on the box (its corners read exactly):
+        True only if the kernel would accept the leaf (:class:`~verify.direct.leafrule.KernelInsideRule`).
+
+        Raises
+        ------
+        InputError
+            The kernel cannot read this model and gain as a direct certificate.
+        """
+        if self._kernel_rule is None:
+            self._kernel_rule = KernelInsideRule(self.model, self._gain)
+        return self._kernel_rule.holds(lo, hi)
+
+    def inside_leaf(self, lo: np.ndarray, hi: np.ndarray) -> tuple[bool, Interval | None, np.ndarray | None]:
+        """Whether the box closes as an ``inside`` leaf: this toolkit's enclosure lies within
+        +-u_bar (:meth:`box_enclosure`, cheap to reject with) **and** the kernel's own rule accepts
+        the box (:meth:`kernel_inside`), the rule the certificate is checked with. The two
+        enclosures differ (interval endpoints and a symbolic gradient here, ``arb`` balls and a
+        forward-mode gradient in the kernel), and neither contains the other.
+
+        Returns
+        -------
+        tuple
+            ``(inside, pm, mags)``: the verdict, the midpoint enclosure and the derivative
+            magnitudes of :meth:`box_enclosure` (for the probes and the split of a box that stays
+            open; computed, mean-value form included, whenever the box is not closed).
+        """
+        enc, pm, mags = self.box_enclosure(lo, hi)
+        if enc is None or not self.inside(enc):
+            return False, pm, mags
+        if self.kernel_inside(lo, hi):
+            return True, pm, mags
+        if mags is None:  # closed here by the natural extension alone: the derivatives for the split
+            _, pm, mags = self.box_enclosure(lo, hi, mean_value=True)
+        return False, pm, mags
 
     def qmin(self, lo: np.ndarray, hi: np.ndarray) -> tuple[arb, np.ndarray]:
         """A rigorous lower bound of min z'Pz over the box (an exact ``arb`` point) and the float

@@ -5,7 +5,8 @@ Boxes in z (all n flat coordinates: ``v = Kz`` involves every one) are bisected 
 along one coordinate per split (:func:`split_dimension`), depth first, from the root box of
 :meth:`~verify.direct.enclosure.DirectProblem.root_box`. A box is closed as ``outside`` when the
 tangent-plane bound of :math:`z'Pz` over it exceeds c, as ``inside`` when the enclosure of phi_u
-lies within :math:`[-\bar u, \bar u]`; otherwise it is probed (midpoint, :math:`z_0`, the midpoint
+lies within :math:`[-\bar u, \bar u]` and the trusted kernel's rule accepts the box
+(:meth:`~verify.direct.enclosure.DirectProblem.inside_leaf`); otherwise it is probed (midpoint, :math:`z_0`, the midpoint
 scaled onto the boundary) for a counterexample and split. The result is the pre-order tree of
 :mod:`verify.direct.tree`.
 """
@@ -178,8 +179,8 @@ def branch_and_bound(D: DirectProblem, c: float, max_boxes: int, *, probes: int 
             tree.append(-1)
             kinds.append("outside")
             continue
-        enc, pm, mags = D.box_enclosure(lo, hi)
-        if enc is not None and D.inside(enc):
+        inside, pm, mags = D.inside_leaf(lo, hi)  # the kernel's own rule closes it (DirectProblem.inside_leaf)
+        if inside:
             tree.append(-1)
             kinds.append("inside")
             continue

@@ -33,6 +33,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
 from verify.direct.enclosure import DirectProblem, lower_below
 from verify.direct.fixed import DIRECT_MAX_BOXES, branch_and_bound, split_dimension
 from verify.direct.raycast import RAY_DIRECTIONS, ray_cast_limit, refuting_point
@@ -87,8 +88,8 @@ def _resolve(D: DirectProblem, item: tuple[np.ndarray, np.ndarray, np.ndarray, n
     dimension and its two children, lower half first, each with its own bound (``k = -1``: cannot
     be split)."""
     lo, hi, z0, depth, c_ref, root_w = item
-    enc, pm, mags = D.box_enclosure(lo, hi)
-    if enc is not None and D.inside(enc):
+    inside, pm, mags = D.inside_leaf(lo, hi)  # the kernel's own rule closes it (DirectProblem.inside_leaf)
+    if inside:
         return "inside", None, -1, []
     best: Counterexample | None = None
     mid = 0.5 * (lo + hi)

@@ -4,8 +4,9 @@ A tree is the pre-order bisection format of ``proof.epsilon_tree`` in :mod:`veri
 (an int = split dimension at the midpoint, -1 = leaf), with one kind (``'outside'``/``'inside'``)
 per leaf in pre-order, over a root box that contains :math:`E(P, c)`.
 
-**This replay is not a check.** It re-runs the toolkit's own enclosures (the code that built the
-tree) on the tree's leaves, so it is a consistency test of the search's bookkeeping (the root box,
+**This replay is not a check.** It re-runs the search's own leaf decisions (the code that built the
+tree: the toolkit's enclosures, and for an inside leaf the kernel's rule the search consults,
+:meth:`~verify.direct.enclosure.DirectProblem.inside_leaf`) on the tree's leaves, so it is a consistency test of the search's bookkeeping (the root box,
 the serialisation of the tree, the leaf kinds), used by the tests and ``bench/bench_direct.py``;
 it is not independent evidence and no verdict rests on it. The certificate
 (:mod:`verify.certify.direct`) is judged by the trusted kernel alone
@@ -96,10 +97,9 @@ def replay_direct_tree(
                 if not L > c_arb:
                     raise InputError(f"leaf {leaf - 1}: 'outside' box {lo.tolist()}..{hi.tolist()} meets E(P, {c!r})")
             elif kind == "inside":
-                enc, _, _ = D.box_enclosure(lo, hi)
-                if enc is None or not D.inside(enc):
-                    raise InputError(f"leaf {leaf - 1}: 'inside' box {lo.tolist()}..{hi.tolist()}: enclosure {enc!r} "
-                                     f"not within +-u_bar")
+                if not D.inside_leaf(lo, hi)[0]:
+                    raise InputError(f"leaf {leaf - 1}: 'inside' box {lo.tolist()}..{hi.tolist()}: the enclosure, or the "
+                                     f"kernel's inside rule, does not keep phi_u within +-u_bar")
             else:
                 raise InputError(f"leaf_kinds[{leaf - 1}]: expected one of {', '.join(LEAF_KINDS)}, found {kind!r}")
             continue
