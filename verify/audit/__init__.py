@@ -24,9 +24,13 @@ For a network trained elsewhere (JSON, ONNX or torch file) and a model's phi_u a
   estimate of the true tightness; :mod:`.level`).
 
 The result is an :class:`AuditResult` (:mod:`.result`); :mod:`.run` holds :func:`audit_network`.
+:func:`audit_folder` (:mod:`.batch`, ``verify audit FOLDER``) audits every network file of a folder
+with the same options, one engine task per network, into a :class:`BatchResult` (one
+:class:`BatchRow` per file, in name order; a file that cannot be audited is a row with its error).
 
 Exit codes (contracts section 5): 0 no claim or the claim holds, 1 the claim is false (the JSON
-has ``"counterexample": {"point", "error"}``), 2 bad input, 3 undecided within the budget.
+has ``"counterexample": {"point", "error"}``), 2 bad input, 3 undecided within the budget. A folder
+exits with the most severe of its rows' codes in the order 1, 2, 3, 0 (:func:`batch_exit_code`).
 """
 
 from verify.audit.claim import (
@@ -39,6 +43,7 @@ from verify.audit.claim import (
     kernel_check_epsilon,
     parse_claim,
 )
+from verify.audit.batch import NETWORK_SUFFIXES, BatchResult, BatchRow, audit_folder, batch_exit_code, network_files
 from verify.audit.facts import NetworkFacts, network_facts
 from verify.audit.level import LevelOutcome, level_for_gain
 from verify.audit.loading import NETWORK_FORMATS, load_audited_network
@@ -51,17 +56,23 @@ __all__ = [
     "EPSILON_TARGET_RATIO",
     "ERROR_SEARCH_MAX_BOXES",
     "NETWORK_FORMATS",
+    "NETWORK_SUFFIXES",
     "RANGE_AGREEMENT_RTOL",
     "AuditResult",
+    "BatchResult",
+    "BatchRow",
     "ClaimOutcome",
     "LevelOutcome",
     "NetworkFacts",
+    "audit_folder",
     "audit_network",
+    "batch_exit_code",
     "decide_claim",
     "error_bound_claim",
     "kernel_check_epsilon",
     "level_for_gain",
     "load_audited_network",
     "network_facts",
+    "network_files",
     "parse_claim",
 ]
