@@ -179,3 +179,19 @@ def test_torch_unsupported_layer(tmp_path: Path) -> None:
     torch.save(seq, tmp_path / "bad.pt")
     with pytest.raises(InputError, match="unsupported layer 1 \\(Tanh\\)"):
         load_network(tmp_path / "bad.pt", inputs=["z1", "v"], allow_pickle=True)
+
+
+def test_training_keeps_freed_buffers_on_linux() -> None:
+    """The training's malloc setting (a 1.6x speed-up measured in BENCHMARKS) is applied where glibc is."""
+    import sys
+
+    from verify.network.train import retain_freed_memory
+
+    applied = retain_freed_memory()
+    if sys.platform.startswith("linux"):
+        import ctypes.util
+
+        if ctypes.util.find_library("c") and "musl" not in (ctypes.util.find_library("c") or ""):
+            assert applied
+    else:
+        assert not applied

@@ -173,10 +173,13 @@ TRAIN_TARGET_FRACTION = 0.015
 
 
 def _jobs(args: argparse.Namespace) -> int:
-    """Worker processes for the training restarts: ``--jobs``, default one per core up to the restarts."""
+    """Worker processes for the training restarts: ``--jobs``; by default one per restart, up to two
+    per core. The restarts are equal in size and indivisible: with one process per core, 3 restarts
+    on 2 cores leave one core idle while the third runs alone (3-32-1 Quad1D: 167 s); one process per
+    restart shares both cores to the end (125 s). The networks are the same for any number."""
     import os
 
-    return args.jobs if args.jobs is not None else max(1, min(args.restarts, os.cpu_count() or 1))
+    return args.jobs if args.jobs is not None else max(1, min(args.restarts, 2 * (os.cpu_count() or 1)))
 
 
 def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) -> dict[str, Any]:
@@ -517,7 +520,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--minimax-steps", type=int_in(0, 10**7), default=4000)
     t.add_argument("--restarts", type=int_in(1, 1000), default=3)
     t.add_argument("--jobs", type=int_in(1, 256), default=None,
-                   help="worker processes for the restarts (default: one per core, at most --restarts; same network)")
+                   help="worker processes for the restarts (default: one per restart, at most two per core; same network)")
     t.add_argument("--no-refit", dest="refit", action="store_false",
                    help="skip the minimax refit of the output layer (Chebyshev LP with an exchange loop; on by default)")
     t.add_argument("--input", metavar="NAME", help="train only this input's network (models with several inputs; "

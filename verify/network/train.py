@@ -310,12 +310,48 @@ def _follow(futures: list[Any], queue: Any, per_restart: int, progress: Callable
             progress(frac)
 
 
+#: glibc ``mallopt`` parameters (malloc.h): M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD.
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+
+
+def retain_freed_memory() -> bool:
+    """Let glibc keep the buffers a training step frees for the next step (Linux only).
+
+    Every Adam step allocates and frees the same few megabyte-sized tensors; with glibc's defaults
+    they are returned to the system (``mmap``/``munmap``, heap trimming) and the next step takes
+    fresh, zero-filled pages: a third of a restart's time went to the kernel's page faults (sys
+    4.5 s of 17.5 s on a 3-32-1 network, 1,000 steps), more with two training processes. Raising the
+    mmap and trim thresholds keeps them in the process heap (a 3-32-1 restart: 16.5 s -> 11.1 s).
+    It changes where memory comes from, never a computed value; the process keeps up to ~1 GB
+    freed memory for reuse. Elsewhere than glibc it does nothing.
+
+    Returns
+    -------
+    bool
+        Whether the settings were applied.
+    """
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (e.g. musl has no mallopt)
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, 1 << 25) and mallopt(_M_TRIM_THRESHOLD, 1 << 30)
+                and mallopt(_M_TOP_PAD, 1 << 28))
+
+
 def _restart(job: tuple[Any, ...], r: int, progress: Callable[[int, int], None] | None) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """One seeded restart (Adam on the mean square, then on a smooth p-norm of the error) on the
     normalised data of ``job``; the trained layers as arrays. Runs in a worker process too."""
     import torch
 
     X, y, n_in, hidden, seed, mse_steps, minimax_steps, p_max, lr = job
+    retain_freed_memory()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
