@@ -89,6 +89,8 @@ sys.modules[__name__].__class__ = _Package
 def __getattr__(name: str) -> Any:
     if name in _CALLABLE:  # the subpackage, imported on first use (made callable as it is bound)
         return importlib.import_module(f".{name}", __name__)
+    if name == "api":  # ``verify.api.certify`` without ``import verify.api`` first
+        return importlib.import_module(".api", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'verify' has no attribute {name!r}")

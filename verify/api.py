@@ -340,6 +340,7 @@ def certify(
     *,
     method: Literal["network", "direct"] = "network",
     rel_tol: float | None = None,
+    max_boxes: int | None = None,
     epsilon_rule: Literal["first", "second"] = "second",
     epsilon_target_ratio: float = 1.01,
     time_limit: float | None = None,
@@ -370,6 +371,9 @@ def certify(
     rel_tol : float, optional
         The direct route's target gap between certified and refuted level (default 1e-3); only
         with ``method="direct"``.
+    max_boxes : int, optional
+        The direct route's box budget (default :data:`verify.direct.DIRECT_MAX_BOXES`); only with
+        ``method="direct"``.
     epsilon_rule : {"first", "second"}
         Leaf rule of the error-bound tree (network route).
     epsilon_target_ratio : float
@@ -427,11 +431,14 @@ def certify(
         if network is not None:
             raise InputError("network: the direct route certifies phi_u itself and takes no network")
         with open_engine(workers, scheduler) as engine:
-            outcome = certify_direct_objects(m, g, rel_tol=1e-3 if rel_tol is None else rel_tol, engine=engine,
+            outcome = certify_direct_objects(m, g, rel_tol=1e-3 if rel_tol is None else rel_tol, max_boxes=max_boxes,
+                                             engine=engine,
                                              on_line=on_line, progress=progress)
         return Certificate.from_outcome(outcome)
     if rel_tol is not None:
         raise InputError("rel_tol: applies to method='direct' only")
+    if max_boxes is not None:
+        raise InputError("max_boxes: applies to method='direct' only")
     nets, sources = _as_networks(m, network)
     with open_engine(workers, scheduler) as engine:
         outcome = certify_objects(m, nets, g, epsilon_target_ratio=float(epsilon_target_ratio), epsilon_rule=epsilon_rule,

@@ -198,3 +198,14 @@ def test_a_gain_that_fails_the_decay_condition_is_refused_before_any_work() -> N
     bad = verify.Gain.from_matrices([0, 0, 0], good.P_exact, good.kappa_exact, name="open_loop")
     with pytest.raises(verify.VerifyError, match="open_loop"):
         verify.certify(model, verify.load_network(QUAD_NET), bad)
+
+
+def test_the_plain_functions_are_reachable_from_the_package() -> None:
+    """``verify.api.certify`` / ``verify.api.check`` (what type checkers see) without importing verify.api first."""
+    import subprocess
+    import sys
+
+    code = ("import verify, inspect; f = verify.api.certify; g = verify.api.check; "
+            "assert inspect.isfunction(f) and inspect.isfunction(g); print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 from fractions import Fraction
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -187,3 +188,29 @@ def test_direct_proof_refuses_a_level_its_tree_does_not_prove(cert: dict[str, An
     assert direct_proof(gain, Fraction(cert["level"]), ints, kinds, lo, hi) == cert["proof"]["direct_tree"]
     with pytest.raises(InputError, match="meets E"):
         direct_proof(gain, Fraction(cert["level_upper"]["value"]) * 2, ints, kinds, lo, hi)
+
+
+def test_box_budget_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--max-boxes``: a smaller budget gives a valid, looser certificate that records its budget and says
+    so; the flag is refused on the network route; the API takes it as ``max_boxes``."""
+    import json as _json
+
+    from verify.cli.app import main as _main
+
+    out = tmp_path / "d.json"
+    assert _main(["certify", "quad1d", "--method", "direct", "--max-boxes", "300", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "exceeds rel_tol" in text and "STATUS: VERIFIED" in text
+    cert = _json.loads(out.read_text())
+    assert cert["summary"]["max_boxes"] == 300 and cert["summary"]["boxes"] <= 300 + 64
+    shipped = _json.loads((Path(__file__).resolve().parents[2] / "proofs" / "quad1d_direct.json").read_text())
+    assert "max_boxes" not in shipped["summary"]
+    from fractions import Fraction as _F
+
+    assert _F(cert["level"]) < _F(shipped["level"])
+    assert _main(["certify", "quad1d", "--max-boxes", "300"]) == 2
+    assert "--max-boxes: applies to --method direct only" in capsys.readouterr().err
+    from verify.api import certify as _certify
+
+    with pytest.raises(InputError):
+        _certify("quad1d", max_boxes=300)

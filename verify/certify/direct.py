@@ -150,6 +150,7 @@ def certify_direct_model(
     config: str | None = None,
     gain_name: str | None = None,
     rel_tol: float = 1e-3,
+    max_boxes: int | None = None,
     engine: Engine | None = None,
     on_line: Callable[[str], None] | None = None,
     progress: Callable[[str, float], None] | None = None,
@@ -162,7 +163,7 @@ def certify_direct_model(
     model_name, config, gain_name
         As for ``verify certify`` (the configuration only changes the model's metadata here: the
         direct method uses no workspace or network).
-    rel_tol, engine, on_line, progress
+    rel_tol, max_boxes, engine, on_line, progress
         As for :func:`certify_direct_objects`.
 
     Returns
@@ -174,7 +175,7 @@ def certify_direct_model(
     """
     t0 = time.perf_counter()
     model, gain = load_model_and_gain(model_name, config=config, gain_name=gain_name)
-    return certify_direct_objects(model, gain, rel_tol=rel_tol, engine=engine, on_line=on_line, progress=progress,
+    return certify_direct_objects(model, gain, rel_tol=rel_tol, max_boxes=max_boxes, engine=engine, on_line=on_line, progress=progress,
                                   timings={"load": time.perf_counter() - t0})
 
 
@@ -183,6 +184,7 @@ def certify_direct_objects(
     gain: Gain,
     *,
     rel_tol: float = 1e-3,
+    max_boxes: int | None = None,
     engine: Engine | None = None,
     on_line: Callable[[str], None] | None = None,
     progress: Callable[[str, float], None] | None = None,
@@ -199,6 +201,10 @@ def certify_direct_objects(
     rel_tol : float
         Target relative gap between the certified and the refuted level, in (0, 1)
         (:func:`verify.direct.direct_level`).
+    max_boxes : int, optional
+        The box budget of the search (default :data:`verify.direct.DIRECT_MAX_BOXES`); beyond it the
+        certified level is valid but further from the refuted one (the lines say so). Recorded in the
+        summary when not the default.
     engine : Engine, optional
         Where the boxes are resolved (:mod:`verify.parallel`); the certificate is the same on any engine.
     on_line : callable(str) -> None, optional
@@ -230,6 +236,12 @@ def certify_direct_objects(
         raise InputError(f"gain: expected a Gain, found {type(gain).__name__}")
     if isinstance(rel_tol, bool) or not isinstance(rel_tol, (int, float)) or not 0 < rel_tol < 1:
         raise InputError(f"rel_tol: expected a number in (0, 1), found {rel_tol!r}")
+    from verify.direct import DIRECT_MAX_BOXES
+
+    if max_boxes is None:
+        max_boxes = DIRECT_MAX_BOXES
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
+        raise InputError(f"max_boxes: expected a positive integer, found {max_boxes!r}")
     timings = {} if timings is None else timings
     lines = stage_lines(None, on_line)
     if model.m > 1:
@@ -240,7 +252,7 @@ def certify_direct_objects(
                  f", gain {gain.name} ({gain.kind}), method direct (box tree on phi_u, no network)")
 
     t = time.perf_counter()
-    res = direct_level(model, gain, rel_tol=rel_tol, engine=engine,
+    res = direct_level(model, gain, rel_tol=rel_tol, max_boxes=max_boxes, engine=engine,
                        progress=None if progress is None else (lambda f: progress("direct box tree", f)))
     timings["direct_level"] = time.perf_counter() - t
     kinds = list(res.leaf_kinds)
@@ -258,6 +270,8 @@ def certify_direct_objects(
         "leaves": {"total": len(kinds), "inside": kinds.count("inside"), "outside": kinds.count("outside")},
         "gain_notes": list(gain.notes),
     }
+    if max_boxes != DIRECT_MAX_BOXES:  # (not written at the default: earlier certificates stay byte-identical)
+        summary["max_boxes"] = max_boxes
     cx = res.counterexample
     level_upper = {"value": round_decimal(cx.q, LEVEL_DIGITS, up=True),
                    "point": [exact_str(Fraction(float(x))) for x in cx.z]}

@@ -431,6 +431,8 @@ def cmd_certify(args: argparse.Namespace) -> int:
     if args.rel_tol is not None and (args.method != "direct" or not args.rel_tol < 1):
         raise InputError("--rel-tol: applies to --method direct, and must be below 1" if args.method == "direct"
                          else "--rel-tol: applies to --method direct only")
+    if args.max_boxes is not None and args.method != "direct":
+        raise InputError("--max-boxes: applies to --method direct only")
     if args.method == "direct":
         for flag, given in (("--epsilon-target-ratio", args.epsilon_target_ratio is not None),
                             ("--time-limit", args.time_limit is not None),
@@ -446,6 +448,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
             outcome = certify_direct_model(args.model, config=args.config, gain_name=args.gain, engine=engine,
                                            rel_tol=1e-3 if args.rel_tol is None else args.rel_tol, on_line=on_line,
+                                           max_boxes=args.max_boxes,
                                            progress=bar.stage)
         else:
             outcome = certify_model(args.model, config=args.config, gain_name=args.gain, network_path=args.network,
@@ -590,6 +593,9 @@ def build_parser() -> argparse.ArgumentParser:
     ce.add_argument("--rel-tol", type=positive_float, default=None, metavar="R",
                     help="--method direct: target relative gap between the certified and the refuted level "
                          "(default 1e-3; below 1, smaller is tighter and slower)")
+    ce.add_argument("--max-boxes", type=int_in(1, 10**9), default=None, metavar="N",
+                    help="--method direct: the box budget of the search (default 400000); beyond it the certified "
+                         "level is valid but further from the refuted one, and the output says so")
     ce.add_argument("--epsilon-target-ratio", type=ratio_above_one, default=None, metavar="R",
                     help="refine the error-bound tree until the certified epsilon is at most R times its witness "
                          f"(default {EPSILON_TARGET_RATIO}; above 1, smaller is tighter and slower)")
