@@ -408,3 +408,22 @@ def test_kernel_progress_on_a_format3_certificate() -> None:
     assert seen == plain and plain["status"] == "verified"
     _monotone_to_the_end(calls)
     assert calls[-1][1] == plain["epsilon_leaves_total"] + plain["inclusion_leaves_total"] == 11
+
+
+def test_a_callback_that_changes_flints_precision_does_not_reach_the_leaves() -> None:
+    """flint's working precision is global to the process: a callback that lowers it (here to 6 bits) must
+    not change what the kernel computes for the leaves after it (it rejected quad1d before the fix)."""
+    from flint import ctx
+
+    data = _load("quad1d.json")
+    plain, _ = _check(data, with_progress=False)
+    saved = ctx.prec
+
+    def low(done: int, total: int) -> None:
+        ctx.prec = 6
+
+    try:
+        out = check_certificate(data, progress=low)
+    finally:
+        ctx.prec = saved
+    assert out == plain

@@ -1528,10 +1528,13 @@ class _Ticker:
     def _emit(self, done: int) -> None:
         if self.error is None and done != self.last:
             self.last = done
+            saved = ctx.prec  # flint's precision is global: a callback that sets it must not reach the leaves
             try:
                 self.progress(done, self.total)
             except Exception as exc:  # noqa: BLE001 - the caller's callback must not decide a verdict
                 self.error = exc
+            finally:
+                ctx.prec = saved
 
     def warn(self) -> None:
         """Warn (:class:`RuntimeWarning`) if the callback raised."""
@@ -1555,7 +1558,7 @@ def _expect(ticker: _Ticker | None, parts: list[tuple[Any, str]]) -> Callable[[i
     total = 0
     for owner, kind in parts:
         proof = owner.d.get("proof")
-        key = "direct_tree" if kind == "direct" else f"{kind}_tree"
+        key = f"{kind}_tree"
         total += _leaf_count(kind, proof.get(key) if isinstance(proof, dict) else None)
     ticker.expect(total)
     return ticker.add
