@@ -130,9 +130,9 @@ class Certificate:
         import time
 
         t = time.perf_counter()
-        result = check(path, jobs=jobs)
+        raw = _read_certificate(path)  # read once: the kernel's verdict is on exactly these bytes
+        result = _kernel(raw, str(path), jobs)
         seconds = time.perf_counter() - t
-        raw = Path(path).read_bytes()
         data = json.loads(raw)
         exact = json.loads(raw, parse_float=Decimal)
         return cls(data, Verdict(result["status"]), (), {"kernel_check": seconds}, dict(result), exact)
@@ -228,8 +228,6 @@ def check(certificate: str | Path | Mapping[str, Any], *, jobs: int = 1) -> dict
     CertificateRejected
         Any other link fails; ``.link`` names it (``"level"``, ``"epsilon"``, ``"witnesses"``...).
     """
-    from verify.check import CheckFailure, check_certificate, check_file, load_exact
-
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs: expected a positive integer, found {jobs!r}")
     if isinstance(certificate, Mapping):
@@ -243,9 +241,31 @@ def check(certificate: str | Path | Mapping[str, Any], *, jobs: int = 1) -> dict
         text = None
     else:
         raise InputError(f"certificate: expected a file path or a certificate object, found {type(certificate).__name__}")
+    return _kernel(_read_certificate(where) if text is None else text, where, jobs)
+
+
+def _read_certificate(path: str | Path) -> bytes:
+    """A certificate file's bytes; an unreadable file is the kernel's ``structure`` failure (as in
+    :func:`verify.check.check_file`), reported as :class:`InputError`."""
+    from verify.check import CheckFailure
+
     try:
-        if text is None:
-            return dict(check_file(where, jobs=jobs))
+        with open(path, "rb") as fh:
+            return fh.read()
+    except IsADirectoryError:
+        exc = CheckFailure("structure", f"{path}: is a directory, not a certificate file")
+    except FileNotFoundError:
+        exc = CheckFailure("structure", f"{path}: no such file")
+    except OSError as err:
+        exc = CheckFailure("structure", f"{path}: cannot read ({err.strerror or err})")
+    raise InputError(str(exc).split(": ", 1)[1])
+
+
+def _kernel(text: str | bytes, where: str, jobs: int) -> dict[str, Any]:
+    """The trusted kernel on a certificate's exact JSON text; its failures as the toolkit's errors."""
+    from verify.check import CheckFailure, check_certificate, load_exact
+
+    try:
         return dict(check_certificate(load_exact(text, where), jobs=jobs))
     except CheckFailure as exc:
         if exc.link == "structure":
