@@ -103,6 +103,7 @@ class KernelInsideRule:
         ctx.prec = PREC
         try:
             self._cert = DirectCertificate(load_exact(text, "direct leaf rule"))
+            self._u_bar = exact(self._cert.u_bar)  # the ball the kernel's check_direct builds, at its precision
         except CheckFailure as exc:
             raise InputError(f"model {model.name}, gain {gain.name}: the kernel cannot read them as a direct "
                              f"certificate ({exc})") from None
@@ -134,7 +135,7 @@ class KernelInsideRule:
         saved = ctx.prec
         ctx.prec = PREC
         try:
-            self._cert.direct_leaf(_POSITION, lo_q, hi_q, _INSIDE, exact(self._cert.u_bar))
+            self._cert.direct_leaf(_POSITION, lo_q, hi_q, _INSIDE, self._u_bar)
         except CheckFailure as exc:
             if exc.link != "direct":
                 raise

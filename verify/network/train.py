@@ -241,6 +241,7 @@ def train_network(
             if progress:
                 progress((r * (settings.mse_steps + settings.minimax_steps) + done) / total)
 
+        retain_freed_memory()  # once, for the restarts run here
         results = [_restart(job, r, step_progress) for r in range(settings.restarts)]
         if progress:
             progress(1.0)
@@ -277,6 +278,7 @@ def _worker_start(queue: Any) -> None:
     """Initializer of a training worker: the queue its step counts go to (None: no progress)."""
     global _STEPS_QUEUE
     _STEPS_QUEUE = queue
+    retain_freed_memory()
 
 
 def _restart_in_worker(job: tuple[Any, ...], r: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -351,7 +353,6 @@ def _restart(job: tuple[Any, ...], r: int, progress: Callable[[int, int], None] 
     import torch
 
     X, y, n_in, hidden, seed, mse_steps, minimax_steps, p_max, lr = job
-    retain_freed_memory()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     Xt, yt = torch.from_numpy(X), torch.from_numpy(y)
