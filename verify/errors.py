@@ -53,6 +53,25 @@ class Verdict(str, enum.Enum):
     INCONCLUSIVE = "inconclusive"
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of an error's message (its class name if empty), at most 500 characters: what a
+    command prints on stderr."""
+    text = str(exc).strip()
+    line = text.splitlines()[0] if text else type(exc).__name__
+    return line if len(line) <= 500 else line[:497] + "..."
+
+
+def exit_code(exc: VerifyError) -> int:
+    """The command-line exit code of a toolkit error (contracts section 5): 3 for a solver in doubt
+    (:class:`SolverError`, inconclusive), 1 for a certificate the kernel rejects
+    (:class:`CertificateRejected`), 2 for bad input or an ill-posed problem (any other)."""
+    if isinstance(exc, SolverError):
+        return 3
+    if isinstance(exc, CertificateRejected):
+        return 1
+    return 2
+
+
 def check_shape(name: str, found: tuple[int, ...], expected: tuple[int | None, ...]) -> None:
     """Raise :class:`DimensionError` unless ``found`` matches ``expected`` (``None`` = any)."""
     ok = len(found) == len(expected) and all(e is None or e == f for f, e in zip(found, expected))

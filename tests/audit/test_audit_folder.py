@@ -235,3 +235,31 @@ def test_two_workers_give_the_same_rows(tmp_path: Path, capsys: pytest.CaptureFi
                              "--workers", "2")
     assert rc == rc2 == 1 and there is not None, err
     assert strip(there) == strip(here)
+
+
+def test_an_error_row_has_the_exit_code_and_line_of_the_single_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """A solver in doubt is an undecided row (exit 3, inconclusive), a kernel rejection exit 1, as ``verify audit
+    FILE`` reports them (one mapping, :func:`verify.errors.exit_code`, serves both)."""
+    import verify.audit.run as run_mod
+    from verify.errors import CertificateRejected, SolverError
+
+    f = folder(tmp_path, "a_net.json", "b_net.json")
+    errors = {"a_net.json": SolverError("HiGHS: time limit reached\nsecond line"),
+              "b_net.json": CertificateRejected("x.json: rejected by the kernel: epsilon: leaf 3", link="epsilon")}
+
+    def fake(path: Any, *args: Any, **kwargs: Any) -> Any:
+        raise errors[Path(path).name]
+
+    import verify.audit as audit_pkg
+
+    monkeypatch.setattr(run_mod, "audit_network", fake)  # the folder's rows
+    monkeypatch.setattr(audit_pkg, "audit_network", fake)  # verify audit FILE
+    rc, out, _, _ = run(capsys, "audit", str(f), "--model", "quad1d", "--json")
+    assert out is not None
+    assert [(r["file"], r["exit_code"], r["error"]) for r in out["networks"]] == [
+        ("a_net.json", 3, "HiGHS: time limit reached"), ("b_net.json", 1, "x.json: rejected by the kernel: epsilon: leaf 3")]
+    assert rc == 1  # the rejection outranks the undecided row
+    for name, code, kind in (("a_net.json", 3, "inconclusive"), ("b_net.json", 1, "error")):
+        single_rc, _, _, err = run(capsys, "audit", str(f / name), "--model", "quad1d", "--json")
+        assert single_rc == code and err.strip().startswith(f"verify audit: {kind}: ")

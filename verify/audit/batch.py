@@ -29,7 +29,7 @@ from typing import Any
 
 from verify.audit.claim import CLAIM_TIME_LIMIT, parse_claim
 from verify.audit.result import AuditResult
-from verify.errors import CertificateRejected, InputError, SolverError, Verdict, VerifyError
+from verify.errors import InputError, Verdict, VerifyError, exit_code, first_line
 from verify.numeric.exact import exact_str
 from verify.parallel import Engine, InProcess, Shared
 
@@ -105,12 +105,6 @@ def batch_exit_code(codes: Iterable[int]) -> int:
     if bad:
         raise ValueError(f"exit codes: expected 0, 1, 2 or 3, found {sorted(bad)}")
     return next((c for c in EXIT_PRECEDENCE if c in seen), 0)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    line = text.splitlines()[0] if text else type(exc).__name__
-    return line if len(line) <= 500 else line[:497] + "..."
 
 
 @dataclass(frozen=True)
@@ -334,12 +328,8 @@ def _audit_row(setup: _BatchSetup, path: str, *, engine: Engine | None = None,
                             gain=setup.gain, time_limit=setup.time_limit, kernel=setup.kernel,
                             allow_pickle=setup.allow_pickle, engine=engine, progress=progress,
                             allow_model_mismatch=setup.allow_model_mismatch)
-    except SolverError as exc:  # as verify audit FILE: inconclusive (exit 3)
-        return BatchRow(name, path, None, _first_line(exc), 3)
-    except CertificateRejected as exc:  # as verify audit FILE: exit 1
-        return BatchRow(name, path, None, _first_line(exc), 1)
-    except VerifyError as exc:  # bad input or an ill-posed problem: exit 2
-        return BatchRow(name, path, None, _first_line(exc), 2)
+    except VerifyError as exc:  # the exit code and line verify audit FILE would give (3 inconclusive, 1, 2)
+        return BatchRow(name, path, None, first_line(exc), exit_code(exc))
     return BatchRow(name, path, res)
 
 

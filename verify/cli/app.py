@@ -49,7 +49,7 @@ from verify.cli.common import (
     positive_float,
     set_progress_mode,
 )
-from verify.errors import CertificateRejected, SolverError, VerifyError
+from verify.errors import SolverError, VerifyError, exit_code, first_line
 from verify.files.outpaths import check_output_file
 
 #: Loggers of the solvers and modelling layers below the toolkit. They relay every solver log line
@@ -653,12 +653,6 @@ def configure_logging(verbose: int, quiet: bool) -> None:
         logging.getLogger(name).setLevel(solver)
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    line = text.splitlines()[0] if text else type(exc).__name__
-    return line if len(line) <= 500 else line[:497] + "..."
-
-
 def _stdout_closed() -> int:
     """stdout was closed by its reader (``| head``): point it at /dev/null so that the interpreter's
     final flush does not raise again, and end quietly."""
@@ -678,21 +672,12 @@ def _run(args: argparse.Namespace) -> int:
         return int(args.func(args))
     except BrokenPipeError:
         raise
-    except SolverError as exc:
+    except VerifyError as exc:  # SolverError: inconclusive (3); CertificateRejected: 1; else bad input (2)
         if show_traceback:
             traceback.print_exc()
-        sys.stderr.write(f"verify {args.command}: inconclusive: {_first_line(exc)}\n")
-        return EXIT_INCONCLUSIVE
-    except CertificateRejected as exc:
-        if show_traceback:
-            traceback.print_exc()
-        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
-        return EXIT_REFUTED
-    except VerifyError as exc:
-        if show_traceback:
-            traceback.print_exc()
-        sys.stderr.write(f"verify {args.command}: error: {_first_line(exc)}\n")
-        return EXIT_BAD_INPUT
+        kind = "inconclusive" if isinstance(exc, SolverError) else "error"
+        sys.stderr.write(f"verify {args.command}: {kind}: {first_line(exc)}\n")
+        return exit_code(exc)
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
@@ -700,7 +685,7 @@ def _run(args: argparse.Namespace) -> int:
         if show_traceback:
             traceback.print_exc()
         hint = "" if show_traceback else "; run with -vv for the traceback"
-        sys.stderr.write(f"verify {args.command}: internal error ({type(exc).__name__}: {_first_line(exc)}){hint}\n")
+        sys.stderr.write(f"verify {args.command}: internal error ({type(exc).__name__}: {first_line(exc)}){hint}\n")
         return EXIT_BAD_INPUT
 
 
