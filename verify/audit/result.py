@@ -8,7 +8,7 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 from verify.errors import Verdict
-from verify.numeric.exact import exact_string
+from verify.numeric.exact import exact_number_fields
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.audit.claim import ClaimOutcome
@@ -22,24 +22,13 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["AuditResult"]
 
 
-def _number_and_exact(value: Any) -> tuple[Any, Any]:
-    """An exact number (decimal or ``"p/q"`` string, int, Fraction; or a list of them) as its
-    nearest double and its exact spelling: the ``<key>`` / ``<key>_exact`` pair of the command
-    line's JSON rule (:mod:`verify.cli.app`)."""
-    if isinstance(value, (list, tuple)):
-        pairs = [_number_and_exact(v) for v in value]
-        return [a for a, _ in pairs], [b for _, b in pairs]
-    q = Fraction(value)
-    return float(q), value if isinstance(value, str) else exact_string(q)
-
-
 def _witness(w: Mapping[str, Any] | None) -> dict[str, Any] | None:
     """A certificate's witness ``{"value": exact, "point": [exact, ...]}`` by the JSON rule."""
     if w is None:
         return None
     out: dict[str, Any] = {}
-    out["value"], out["value_exact"] = _number_and_exact(w["value"])
-    out["point"], out["point_exact"] = _number_and_exact(list(w["point"]))
+    out["value"], out["value_exact"] = exact_number_fields(w["value"])
+    out["point"], out["point_exact"] = exact_number_fields(list(w["point"]))
     return out
 
 
@@ -103,8 +92,8 @@ class AuditResult:
         """
         lo, hi = self.output_range_values()
         rng = self.output_range
-        ws_lower, ws_lower_exact = _number_and_exact(list(self.workspace[0]))
-        ws_upper, ws_upper_exact = _number_and_exact(list(self.workspace[1]))
+        ws_lower, ws_lower_exact = exact_number_fields(list(self.workspace[0]))
+        ws_upper, ws_upper_exact = exact_number_fields(list(self.workspace[1]))
         d: dict[str, Any] = {
             "network": self.network_path,
             "format": self.format,
@@ -145,7 +134,7 @@ class AuditResult:
             "timings": dict(self.timings),
         }
         if self.claim is not None:
-            d["claimed_epsilon"], d["claimed_epsilon_exact"] = _number_and_exact(self.claim.claimed)
+            d["claimed_epsilon"], d["claimed_epsilon_exact"] = exact_number_fields(self.claim.claimed)
             d["claim"] = {Verdict.VERIFIED: "holds", Verdict.REFUTED: "false", Verdict.INCONCLUSIVE: "undecided"}[self.claim.verdict]
             d["reason"] = self.claim.reason
             if self.claim.counterexample is not None:

@@ -19,6 +19,7 @@ from typing import Any, Callable, NoReturn, TypeVar
 
 import numpy as np
 
+from verify.numeric.exact import exact_number_fields
 from verify.cli.progress import Progress, ProgressMode, get_progress_mode, progress_shown, set_progress_mode
 
 __all__ = [
@@ -213,44 +214,6 @@ def json_default(o: object) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def exact_number_fields(value: Any, *, keep_spelling: bool = True) -> tuple[Any, Any]:
-    """The JSON rule of :mod:`verify.cli.app`'s docstring for one value: ``(float form, exact form)``.
-
-    Parameters
-    ----------
-    value : str, int, Fraction or list of them
-        An exact number as a certificate spells it (a decimal or ``"p/q"`` string), an int or a
-        :class:`~fractions.Fraction`; or a list of them.
-    keep_spelling : bool
-        Keep a string as it is written (a certificate's own spelling, default); False writes every
-        value as its exact decimal when it has one, else ``"p/q"``.
-
-    Returns
-    -------
-    tuple
-        The nearest double (a list of them for a list) and the exact spelling (a string, or a list
-        of strings), for the fields ``<key>`` and ``<key>_exact``.
-
-    Raises
-    ------
-    TypeError
-        If ``value`` is not a string, int, Fraction or list of them (a float is not exact).
-    ValueError
-        If a string does not spell a number.
-    """
-    from fractions import Fraction
-
-    from verify.numeric.exact import exact_string
-
-    if isinstance(value, (list, tuple)):
-        pairs = [exact_number_fields(v, keep_spelling=keep_spelling) for v in value]
-        return [a for a, _ in pairs], [b for _, b in pairs]
-    if isinstance(value, bool) or not isinstance(value, (str, int, Fraction)):
-        raise TypeError(f"expected an exact number, found {type(value).__name__}")
-    q = Fraction(value)
-    return float(q), (value if isinstance(value, str) and keep_spelling else exact_string(q))
 
 
 def emit_json(obj: dict[str, Any], *, indent: int | None = 1, allow_nan: bool = True) -> None:

@@ -9,11 +9,12 @@ import math
 import re
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
+from typing import Any
 
 from verify.errors import InputError
 from verify.numeric.limits import MAX_DIGITS, MAX_MAGNITUDE, check_decimal_exponent, check_number_text
 
-__all__ = ["decimal_string", "exact_number", "exact_str", "exact_string", "is_terminating"]
+__all__ = ["decimal_string", "exact_number", "exact_number_fields", "exact_str", "exact_string", "is_terminating"]
 
 
 def is_terminating(v: Fraction) -> bool:
@@ -137,3 +138,37 @@ def _exact_number(value: object, where: str, floats: bool) -> Fraction:
             raise InputError(f"{where}: expected a number, or a decimal or 'p/q' string, found {_clip(repr(value))}")
         raise InputError(f"{where}: expected a decimal string (e.g. \"0.3\", \"2.5e5\") or \"p/q\", found {value!r}")
     raise InputError(f"{where}: expected {expected}, found {type(value).__name__} {_clip(repr(value))}")
+
+
+def exact_number_fields(value: Any, *, keep_spelling: bool = True) -> tuple[Any, Any]:
+    """The JSON rule of :mod:`verify.cli.app`'s docstring for one value: ``(float form, exact form)``.
+
+    Parameters
+    ----------
+    value : str, int, Fraction or list of them
+        An exact number as a certificate spells it (a decimal or ``"p/q"`` string), an int or a
+        :class:`~fractions.Fraction`; or a list of them.
+    keep_spelling : bool
+        Keep a string as it is written (a certificate's own spelling, default); False writes every
+        value as its exact decimal when it has one, else ``"p/q"``.
+
+    Returns
+    -------
+    tuple
+        The nearest double (a list of them for a list) and the exact spelling (a string, or a list
+        of strings), for the fields ``<key>`` and ``<key>_exact``.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a string, int, Fraction or list of them (a float is not exact).
+    ValueError
+        If a string does not spell a number.
+    """
+    if isinstance(value, (list, tuple)):
+        pairs = [exact_number_fields(v, keep_spelling=keep_spelling) for v in value]
+        return [a for a, _ in pairs], [b for _, b in pairs]
+    if isinstance(value, bool) or not isinstance(value, (str, int, Fraction)):
+        raise TypeError(f"expected an exact number, found {type(value).__name__}")
+    q = Fraction(value)
+    return float(q), (value if isinstance(value, str) and keep_spelling else exact_string(q))
