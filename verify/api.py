@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -48,17 +49,11 @@ METHODS = ("network", "direct")
 
 
 def _exact(value: Any, where: str) -> Fraction:
-    """An exact number of a certificate as what it spells (contracts section 3)."""
-    if isinstance(value, bool) or value is None:
-        raise InputError(f"{where}: expected an exact number, found {value!r}")
-    if isinstance(value, float):
-        return Fraction(repr(value))  # a JSON number written from this double spells its repr
-    if isinstance(value, (int, Fraction, Decimal, str)):
-        try:
-            return Fraction(value)
-        except (ValueError, ZeroDivisionError):
-            pass
-    raise InputError(f"{where}: expected an exact number, found {value!r}")
+    """An exact number of a certificate as what it spells (:func:`verify.gains.numbers.exact_value`;
+    imported on use, so that importing this module loads no numeric library)."""
+    from verify.gains.numbers import exact_value
+
+    return exact_value(value, where)
 
 
 @dataclass(frozen=True)
@@ -438,8 +433,10 @@ def certify(
     for key, val in (("epsilon_target_ratio", epsilon_target_ratio), ("time_limit", time_limit)):
         if val is not None and (isinstance(val, bool) or not isinstance(val, (int, float)) or not val > 0):
             raise InputError(f"{key}: expected a positive number, found {val!r}")
-    if epsilon_target_ratio < 1:
-        raise InputError(f"epsilon_target_ratio: expected a number >= 1, found {epsilon_target_ratio!r}")
+    if (isinstance(epsilon_target_ratio, bool) or not isinstance(epsilon_target_ratio, (int, float))
+            or not (math.isfinite(epsilon_target_ratio) and epsilon_target_ratio > 1)):
+        # the set certify_epsilon accepts, checked before any work and under the caller's keyword
+        raise InputError(f"epsilon_target_ratio: expected a finite number > 1, found {epsilon_target_ratio!r}")
     if epsilon_rule not in ("first", "second"):
         raise InputError(f"epsilon_rule: expected 'first' or 'second', found {epsilon_rule!r}")
     for key, fn in (("progress", progress), ("on_line", on_line)):

@@ -188,6 +188,9 @@ def test_bad_arguments_are_one_line_errors() -> None:
         verify.certify(model, 3, "paper_clf")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="epsilon_target_ratio"):
         verify.certify(model, net, "paper_clf", epsilon_target_ratio=0.5)
+    for bad in (1.0, float("inf"), True):  # refused before any work, under the caller's keyword
+        with pytest.raises(InputError, match="epsilon_target_ratio"):
+            verify.certify(model, net, "paper_clf", epsilon_target_ratio=bad)
     with pytest.raises(InputError, match="on_line: expected a callable"):
         verify.certify(model, net, "paper_clf", on_line="print")  # type: ignore[arg-type]
 
