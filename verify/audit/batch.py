@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import astuple, dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -343,13 +343,17 @@ def audit_folder(folder: str | Path, model_arg: str | Path, *, config: str | Non
                  time_limit: float = CLAIM_TIME_LIMIT, kernel: bool = True, allow_pickle: bool = False,
                  allow_model_mismatch: bool = False, engine: Engine | None = None,
                  progress: Callable[[int, int], None] | None = None,
-                 stage_progress: Callable[[str, float], None] | None = None) -> BatchResult:
+                 stage_progress: Callable[[str, float], None] | None = None,
+                 files: Sequence[Path] | None = None) -> BatchResult:
     """Audit every network file of a folder against a model (see :mod:`verify.audit.batch`).
 
     Parameters
     ----------
     folder : str or Path
         The folder (its network files: :func:`network_files`).
+    files : sequence of Path, optional
+        The folder's network files as :func:`network_files` listed them already (the command line
+        lists them once, to check the report folders before any work); default: listed here.
     model_arg : str or Path
         A shipped model name or a model folder (a single-input model).
     config : str or None
@@ -393,7 +397,7 @@ def audit_folder(folder: str | Path, model_arg: str | Path, *, config: str | Non
     if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
         raise InputError(f"--time-limit: expected a positive number of seconds, found {time_limit!r}")
     claim = None if claimed_epsilon is None else exact_str(parse_claim(claimed_epsilon))
-    files = network_files(folder)
+    files = network_files(folder) if files is None else list(files)
     model = load_model(model_arg, config=config)
     if model.m > 1:
         raise InputError(f"--model: verify audit takes a single-input model; {model.name} has {model.m} inputs "

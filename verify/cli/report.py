@@ -197,7 +197,7 @@ def _audit_folder(args: argparse.Namespace) -> int:
         batch = audit_folder(args.network, args.model, config=args.config, claimed_epsilon=args.claimed_epsilon,
                              gain=args.gain, time_limit=args.time_limit, allow_pickle=args.allow_pickle,
                              allow_model_mismatch=args.allow_model_mismatch, engine=engine,
-                             progress=bar.counter("networks", "networks"), stage_progress=bar.stage)
+                             progress=bar.counter("networks", "networks"), stage_progress=bar.stage, files=files)
     out = batch.to_dict()
     if args.report:
         out_dir = Path(args.report)
