@@ -29,12 +29,12 @@ from verify import __version__
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, attach_outcome, level_upper_witness, matrix_str, point_str, round_decimal
 from verify.certify.outcome import (
     BACKOFFS,
-    ERROR_SEARCH_BOXES,
     LEVEL_AGREEMENT_RTOL,
     MISMATCH_HINT_CLI,
     CertifyOutcome,
     epsilon_progress,
     kernel_progress,
+    second_pass,
     check_trained_for,
     kernel_decides,
     kernel_jobs,
@@ -239,9 +239,8 @@ def certify_multi(
         Bad input (one line naming the file or argument and the field).
     """
 
-    from verify.epsilon import certify_epsilon, search_error_counterexample
+    from verify.epsilon import certify_epsilon
     from verify.level import LevelProblem, level_miqp, level_qp
-    from verify.level.inclusion import search_inclusion_counterexample
     from verify.level.proof import ProofError, build_inclusion_tree
 
     timings = {} if timings is None else timings
@@ -382,35 +381,13 @@ def certify_multi(
     counterexample = None
     for j, (r, s) in enumerate(zip(runs, summary["inputs"])):
         name = r.view.input_name
-        t = time.perf_counter()
-        search = search_inclusion_counterexample(r.problem, level_str,
-                                                 time_limit=None if time_limit is None else time_limit / (4 * len(runs)),
-                                                 progress=None if progress is None else (
-                                                     lambda k, n: progress(f"second pass (inclusion search, {name})", k / max(n, 1))))
-        timings[f"second_pass_inclusion[{name}]"] = time.perf_counter() - t
-        if progress is not None and search.status != "inconclusive":  # the search ran to its end
-            progress(f"second pass (inclusion search, {name})", 1.0)
-        s["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
-        lines.append(f"{name}: second pass (inclusion MILP search at the certified level): {search.status}")
+        search, _ = second_pass(r.problem, r.view, r.net, r.eps.epsilon_float, level_str,
+                                time_limit=None if time_limit is None else time_limit / (4 * len(runs)),
+                                progress=progress, timings=timings, lines=lines, into=s, name=name)
         if search.status == "refuted" and search.point is not None and counterexample is None:
             status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation} ({name})"
             counterexample = {"kind": "inclusion", "input": j, "point": point_str(np.asarray(search.point)),
                               "violation": search.violation}
-        t = time.perf_counter()
-        es = search_error_counterexample(r.view, r.net, r.eps.epsilon_float,
-                                         time_limit=20.0 if time_limit is None else time_limit / (4 * len(runs)),
-                                         max_boxes=ERROR_SEARCH_BOXES, progress=None if progress is None else (
-                                             lambda b, top, best: progress(f"second pass (error search, {name})",
-                                                                           b / ERROR_SEARCH_BOXES)))
-        timings[f"second_pass_epsilon[{name}]"] = time.perf_counter() - t
-        if progress is not None and es.status != "inconclusive":
-            progress(f"second pass (error search, {name})", 1.0)
-        sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
-        if es.status == "inconclusive" and "time limit" in es.reason:
-            sp = {"status": es.status, "claimed": es.claimed,
-                  "reason": "time limit reached (partial figures not recorded: they depend on timing)"}
-        s["second_pass_epsilon"] = sp
-        lines.append(f"{name}: second pass (MILP error search against the certified epsilon): {es.status}")
 
     # -- witnesses, the certificate, the kernel -----------------------------------------------------------
     zs = runs[jmin].lq.witness * (1 + UPPER_SCALE)

@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
+__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "second_pass", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
            "kernel_decides", "kernel_jobs"]
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
@@ -233,3 +233,74 @@ def epsilon_progress(progress: Callable[[str, float], None], stage: str,
 def kernel_progress(progress: Callable[[str, float], None]) -> Callable[[int, int], None]:
     """The kernel's ``(done_leaves, total_leaves)`` callback as ``progress("kernel check", fraction)``."""
     return lambda done, total: progress("kernel check", done / total if total else 1.0)
+
+
+def second_pass(problem: Any, model: Any, net: Any, epsilon: float, level: str, *, time_limit: float | None,
+                progress: Callable[[str, float], None] | None, timings: dict[str, float], lines: list[str],
+                into: dict[str, Any], name: str | None = None) -> tuple[Any, Any]:
+    """The second pass for one constraint: the MILP inclusion search at the certified level, then
+    the MILP error search against the certified epsilon (opinions; the proof is the kernel's).
+
+    Both run in this process: the error search stops at a time limit, and run beside the inclusion
+    proof's pieces on a worker it reached that limit where an in-process run did not (measured: 15 s
+    in process, capped at 20 s on a loaded worker), which changed the certificate.
+
+    Parameters
+    ----------
+    problem : LevelProblem
+        The constraint's level problem (network, bound, gain).
+    model : FlatModel
+        The model (for m > 1 inputs, the input's view).
+    net : ReluNetwork
+        The constraint's network.
+    epsilon : float
+        The certified epsilon (as a float).
+    level : str
+        The certified level's exact decimal.
+    time_limit : float, optional
+        This constraint's share of the run's time limit (None: the inclusion search has none, the
+        error search stops at 20 s).
+    progress : callable(str, float) -> None, optional
+        The pipeline's ``progress(stage, fraction)``.
+    timings, lines, into
+        Where the seconds (``second_pass_inclusion``, ``second_pass_epsilon``, with ``[name]``), the
+        stage lines (prefixed ``name: ``) and the summaries (the same keys, without ``seconds``) go.
+    name : str, optional
+        The input's name for a model with several inputs.
+
+    Returns
+    -------
+    tuple
+        The inclusion search's and the error search's results.
+    """
+    import time
+
+    from verify.epsilon import search_error_counterexample
+    from verify.level.inclusion import search_inclusion_counterexample
+
+    tag, key, say = ("", "", "") if name is None else (f", {name}", f"[{name}]", f"{name}: ")
+    stage = f"second pass (inclusion search{tag})"
+    t = time.perf_counter()
+    search = search_inclusion_counterexample(problem, level, time_limit=time_limit, progress=None if progress is None
+                                             else (lambda r, n: progress(stage, r / max(n, 1))))
+    timings[f"second_pass_inclusion{key}"] = time.perf_counter() - t
+    if progress is not None and search.status != "inconclusive":  # the search ran to its end
+        progress(stage, 1.0)
+    into["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
+    lines.append(f"{say}second pass (inclusion MILP search at the certified level): {search.status}")
+    stage = f"second pass (error search{tag})"
+    t = time.perf_counter()
+    es = search_error_counterexample(model, net, epsilon, time_limit=20.0 if time_limit is None else time_limit,
+                                     max_boxes=ERROR_SEARCH_BOXES, progress=None if progress is None else (
+                                         lambda b, top, best: progress(stage, b / ERROR_SEARCH_BOXES)))
+    timings[f"second_pass_epsilon{key}"] = time.perf_counter() - t
+    if progress is not None and es.status != "inconclusive":
+        progress(stage, 1.0)
+    sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
+    if es.status == "inconclusive" and "time limit" in es.reason:
+        # stopped by the clock: the partial figures depend on the machine's speed; keep the
+        # certificate byte-identical across runs by recording only what does not
+        sp = {"status": es.status, "claimed": es.claimed, "reason": "time limit reached (partial figures not recorded: they depend on timing)"}
+    into["second_pass_epsilon"] = sp
+    lines.append(f"{say}second pass (MILP error search against the certified epsilon): {es.status}")
+    return search, es

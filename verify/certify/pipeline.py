@@ -24,13 +24,13 @@ import numpy as np
 from verify.certify.certificate import LEVEL_BACKOFF, UPPER_SCALE, assemble, level_upper_witness, point_str, round_decimal
 from verify.certify.outcome import (
     BACKOFFS,
-    ERROR_SEARCH_BOXES,
     LEVEL_AGREEMENT_RTOL,
     MISMATCH_HINT_CLI,
     MISMATCH_HINT_PYTHON,
     CertifyOutcome,
     epsilon_progress,
     kernel_progress,
+    second_pass,
     check_trained_for,
     kernel_decides,
     kernel_jobs,
@@ -236,8 +236,7 @@ def _certify_single(
     timings: dict[str, float],
 ) -> CertifyOutcome:
     """The single-input pipeline (the module docstring), on validated objects."""
-    from verify.epsilon import certify_epsilon, search_error_counterexample
-    from verify.level.inclusion import search_inclusion_counterexample
+    from verify.epsilon import certify_epsilon
     from verify.level import LevelProblem, level_miqp, level_qp
     from verify.level.proof import ProofError, build_inclusion_tree
 
@@ -336,35 +335,12 @@ def _certify_single(
 
     # -- second pass: independent counterexample searches (opinions; the proof is the kernel's) --------
     counterexample = None
-    t = time.perf_counter()
-    search = search_inclusion_counterexample(problem, level_str, time_limit=None if time_limit is None else time_limit / 4,
-                                             progress=None if progress is None else (
-                                                 lambda r, n: progress("second pass (inclusion search)", r / max(n, 1))))
-    timings["second_pass_inclusion"] = time.perf_counter() - t
-    if progress is not None and search.status != "inconclusive":  # the search ran to its end
-        progress("second pass (inclusion search)", 1.0)
-    summary["second_pass_inclusion"] = {k: v for k, v in search.to_dict().items() if k not in ("seconds",)}
-    lines.append(f"second pass (inclusion MILP search at the certified level): {search.status}")
+    search, _ = second_pass(problem, model, net, eps.epsilon_float, level_str,
+                            time_limit=None if time_limit is None else time_limit / 4, progress=progress,
+                            timings=timings, lines=lines, into=summary)
     if search.status == "refuted" and search.point is not None:
         status, reason = Verdict.REFUTED, f"the second pass found a point of E(P, level) violating {search.violation}"
         counterexample = {"kind": "inclusion", "point": point_str(np.asarray(search.point)), "violation": search.violation}
-    t = time.perf_counter()
-    # not on a worker, although it needs only epsilon: it stops at a time limit, and run beside
-    # the inclusion proof's pieces it would reach that limit where an in-process run does not
-    # (measured: 15 s in process, capped at 20 s on a loaded worker), changing the certificate
-    es = search_error_counterexample(model, net, eps.epsilon_float, time_limit=20.0 if time_limit is None else time_limit / 4,
-                                     max_boxes=ERROR_SEARCH_BOXES, progress=None if progress is None else (
-                                         lambda b, top, best: progress("second pass (error search)", b / ERROR_SEARCH_BOXES)))
-    timings["second_pass_epsilon"] = time.perf_counter() - t
-    if progress is not None and es.status != "inconclusive":
-        progress("second pass (error search)", 1.0)
-    sp = {k: v for k, v in es.to_dict().items() if k not in ("seconds",)}
-    if es.status == "inconclusive" and "time limit" in es.reason:
-        # stopped by the clock: the partial figures depend on the machine's speed; keep the
-        # certificate byte-identical across runs by recording only what does not
-        sp = {"status": es.status, "claimed": es.claimed, "reason": "time limit reached (partial figures not recorded: they depend on timing)"}
-    summary["second_pass_epsilon"] = sp
-    lines.append(f"second pass (MILP error search against the certified epsilon): {es.status}")
 
     # -- the witnesses ------------------------------------------------------------------------------
     zs = lq.witness * (1 + UPPER_SCALE)

@@ -249,7 +249,6 @@ def run_sweep(
     """
     from verify.certify.certificate import write_certificate
     from verify.certify.direct import certify_direct_model
-    from verify.certify.pipeline import certify_model
     from verify.errors import InputError
     from verify.gains.presets import load_model_and_gain
     from verify.network import save_network
