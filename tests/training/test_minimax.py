@@ -136,3 +136,47 @@ def test_parallel_restarts_give_the_same_network() -> None:
     assert one.history == two.history
     for a, b in zip(one.network.weights + one.network.biases, two.network.weights + two.network.biases):
         assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize("hidden", [(7,), (6, 5)])
+def test_written_out_backward_equals_torch_autograd(hidden: tuple[int, ...]) -> None:
+    """The training step's hand-written chain rule (feature-major, in-place ReLU) gives torch's
+    autograd gradients of both losses, including at exactly-zero pre-activations; a wrong mask or
+    a transposed product would fail it."""
+    import torch
+
+    from verify.network.train import _backward, _forward
+
+    torch.manual_seed(3)
+    sizes = [3, *hidden, 1]
+    lins = [torch.nn.Linear(a, b).double() for a, b in zip(sizes[:-1], sizes[1:])]
+    X = torch.rand(400, 3, dtype=torch.float64) * 2 - 1
+    X[:5] = 0.0
+    with torch.no_grad():
+        lins[0].bias[:2] = 0.0  # pre-activations exactly 0 on the first rows: the kink's subgradient
+    y = torch.sin(3 * X).sum(1)
+
+    def autograd_reference(loss_of):
+        h = X
+        for k, lin in enumerate(lins):
+            h = lin(h)
+            if k < len(lins) - 1:
+                h = torch.relu(h)
+        grads = torch.autograd.grad(loss_of(h[:, 0]), [q for lin in lins for q in (lin.weight, lin.bias)])
+        return [g.clone() for g in grads]
+
+    def pnorm(out):
+        e = torch.abs(out - y)
+        m = e.max().detach()
+        return m * torch.mean((e / m) ** 24.0) ** (1.0 / 24.0)
+
+    for loss_of in (lambda out: torch.mean((out - y) ** 2), pnorm):
+        ref = autograd_reference(loss_of)
+        out, acts = _forward(lins, X.t().contiguous())
+        out.requires_grad_(True)
+        loss_of(out).backward()
+        _backward(lins, acts, out.grad)
+        got = [q.grad for lin in lins for q in (lin.weight, lin.bias)]
+        for a, b in zip(ref, got):
+            assert a.shape == b.shape
+            assert torch.allclose(a, b, rtol=1e-12, atol=1e-15)
