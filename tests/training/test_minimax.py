@@ -180,3 +180,74 @@ def test_written_out_backward_equals_torch_autograd(hidden: tuple[int, ...]) -> 
         for a, b in zip(ref, got):
             assert a.shape == b.shape
             assert torch.allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_search_rounds_count_the_points_found_in_the_sup(quad: tuple[Any, ReluNetwork], refit: Any) -> None:
+    """A point a search finds above the sup joins the validation set: the reported sup is at least
+    the returned network's error there (a refit that dropped it would report the sampled sup, far
+    below), and an oracle that finds nothing leaves the sampled refit unchanged."""
+    model, net = quad
+    lo, hi = model.workspace
+    p0 = np.array([0.7, -0.4, 0.3])
+
+    def spiked(X: np.ndarray) -> np.ndarray:  # a bump no sample of the box meets (width 0.01)
+        return model.target(X) + 0.05 * np.exp(-np.sum((np.atleast_2d(X) - p0) ** 2, axis=1) / 1e-4)
+
+    asked: list[float] = []
+
+    def oracle(n: ReluNetwork, sup: float) -> np.ndarray | None:
+        asked.append(sup)
+        return p0 if abs(float(n.forward(p0[None])[0] - spiked(p0[None])[0])) > sup else None
+
+    res = chebyshev_refit(net, spiked, lo, hi, worst_point=oracle, search_rounds=3)
+    plain = chebyshev_refit(net, spiked, lo, hi)
+    assert plain.sup_after < 0.01  # the samples miss the bump
+    assert res.search_points >= 1 and res.search_rounds == len(asked) <= 3
+    err_p0 = abs(float(res.network.forward(p0[None])[0] - spiked(p0[None])[0]))
+    assert res.sup_after >= err_p0 > 0.01
+    assert asked[0] == plain.sup_after  # the search starts from the sampled refit
+    same = chebyshev_refit(net, model.target, lo, hi, worst_point=lambda n, s: None)
+    assert same.search_rounds == 1 and same.search_points == 0
+    assert same.network.weights[-1].tobytes() == refit.network.weights[-1].tobytes()
+    assert same.sup_after == refit.sup_after
+    again = chebyshev_refit(net, spiked, lo, hi, worst_point=oracle, search_rounds=3)
+    assert again.network.weights[-1].tobytes() == res.network.weights[-1].tobytes()
+
+
+def test_error_search_oracle_finds_points_above_and_none_far_above(quad: tuple[Any, ReluNetwork]) -> None:
+    """verify train's oracle (the second pass's error search): below the witnessed error it returns
+    a point whose error really exceeds the sup asked about; far above the certified epsilon
+    (proofs/quad1d.json: 0.00234) it returns None."""
+    from verify.training.fit import search_above
+
+    model, net = quad
+    find = search_above(model, 5.0)
+    p = find(net, 0.001)
+    assert p is not None and p.shape == (3,)
+    assert abs(float(net.forward(p[None])[0] - model.target(p[None])[0])) > 0.001
+    assert find(net, 0.01) is None
+
+
+def test_refit_lp_is_retried_at_highs_default_tolerance(quad: tuple[Any, ReluNetwork], monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Chebyshev LP HiGHS ends in an error at 1e-9 (seen on a 3-32-1 Quad1D refit: "Not Set") is
+    solved again at the retry tolerance instead of ending the exchange loop."""
+    from verify.numeric.tolerances import LP_FEASIBILITY_TOL, REFIT_LP_RETRY_TOL
+    from verify.solvers import lp as lp_mod
+    from verify.training import minimax
+
+    model, net = quad
+    X = np.random.default_rng(5).uniform(*model.workspace, size=(300, 3))
+    H, y = _hidden(net, X), model.target(X)
+    tols: list[float] = []
+    real = lp_mod.solve_lp
+
+    def flaky(*args: Any, feas_tol: float = LP_FEASIBILITY_TOL, **kw: Any) -> Any:
+        tols.append(feas_tol)
+        if feas_tol == LP_FEASIBILITY_TOL:
+            return lp_mod.LPResult("error", message="Not Set")
+        return real(*args, feas_tol=feas_tol, **kw)
+
+    monkeypatch.setattr(minimax, "solve_lp", flaky)
+    sol = _fit(H, y)
+    assert tols == [LP_FEASIBILITY_TOL, REFIT_LP_RETRY_TOL]
+    assert sol is not None and np.max(np.abs(H @ sol[0][:-1] + sol[0][-1] - y)) == pytest.approx(sol[1], rel=1e-5)

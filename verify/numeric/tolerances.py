@@ -9,6 +9,11 @@ from __future__ import annotations
 # --- Linear programming / geometry -------------------------------------------------------------
 #: Primal feasibility tolerance given to HiGHS. Smaller is safer (and slower).
 LP_FEASIBILITY_TOL = 1e-9
+#: The tolerance the training's Chebyshev refit retries an LP with when HiGHS fails at
+#: :data:`LP_FEASIBILITY_TOL` (HiGHS's own default). The refit is no proof: every candidate is judged
+#: by its error on the validation points, computed afresh. A 3-32-1 Quad1D refit LP of 6,520 points
+#: ended in an error ("Not Set") at 1e-9 and solved at 1e-8 and 1e-7.
+REFIT_LP_RETRY_TOL = 1e-7
 #: A cell counts as full-dimensional when it contains a ball of at least this radius (in the
 #: input units of the network). Smaller counts more slivers; the contract counts regions with
 #: non-empty interior, so this only decides for cells thinner than floating point can tell.

@@ -4,10 +4,14 @@ the minimax refit of :mod:`verify.training.minimax`, with the figures ``verify t
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from verify.errors import InputError, first_line
 from verify.network.core import ReluNetwork
 from verify.network.train import TrainSettings, sampled_error, train_network
 from verify.training.minimax import chebyshev_refit
@@ -15,7 +19,55 @@ from verify.training.minimax import chebyshev_refit
 if TYPE_CHECKING:  # pragma: no cover
     from verify.model.model import FlatModel
 
-__all__ = ["TrainedNetwork", "train_for_sup"]
+__all__ = ["SEARCH_ROUNDS", "SEARCH_SECONDS", "TrainedNetwork", "search_above", "train_for_sup"]
+
+logger = logging.getLogger(__name__)
+
+#: Search rounds of the refit by default (points above the sampled sup found by the error search;
+#: ``verify train --search-rounds K``), and the time limit of each. Off by default, measured: at
+#: four inputs (models/maglev, 4-16-1) the search finds points 8-19 % above the refit's
+#: 100,000-point validation sup in under a second each, yet the output layer refitted with them is
+#: no better on a dense 2,000,000-point sample (0.18038 with and without: the rest of the error is
+#: in the hidden layers); at three (Quad1D, 32 neurons) it finds none in 15 s. What the rounds buy
+#: is an honest refit sup (0.1786 instead of 0.1622 there), at seconds a round.
+SEARCH_ROUNDS = 0
+SEARCH_SECONDS = 5.0
+
+
+def search_above(model: FlatModel, seconds: float, seed: int = 0) -> Callable[[ReluNetwork, float], np.ndarray | None]:
+    """A ``worst_point`` for :func:`~verify.training.minimax.chebyshev_refit`: the error search of
+    the second pass (:func:`~verify.epsilon.search.search_error_counterexample`) asked whether the
+    network's error exceeds ``sup`` anywhere on the workspace.
+
+    Parameters
+    ----------
+    model : FlatModel
+        The model (single-input view) whose ``phi_u/u_scale`` the network approximates.
+    seconds : float
+        Time limit of one search.
+    seed : int
+        Seed of the search's sampling.
+
+    Returns
+    -------
+    callable
+        ``find(network, sup)``: the re-evaluated point (network-input order) where the error
+        exceeds ``sup``, or None when the search proved there is none or ran out of time.
+    """
+    from verify.epsilon.search import search_error_counterexample
+
+    def find(net: ReluNetwork, sup: float) -> np.ndarray | None:
+        try:
+            res = search_error_counterexample(model, net, repr(float(sup)), time_limit=seconds, seed=seed)
+        except InputError as exc:  # a model the search does not handle: the sampled refit stands
+            logger.info("refit: no error search (%s)", first_line(exc))
+            return None
+        logger.debug("refit search: %s", res.reason)
+        if res.status == "refuted" and res.point is not None:
+            return np.asarray(res.point, dtype=float)
+        return None
+
+    return find
 
 
 @dataclass(frozen=True)
@@ -62,7 +114,8 @@ class TrainedNetwork:
 def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, mse_steps: int = 3000,
                   minimax_steps: int = 4000, restarts: int = 3, refit: bool = True,
                   progress: Callable[[float], None] | None = None, jobs: int = 1,
-                  refit_progress: Callable[[int, int], None] | None = None) -> TrainedNetwork:
+                  refit_progress: Callable[[int, int], None] | None = None,
+                  search_rounds: int = SEARCH_ROUNDS, search_seconds: float = SEARCH_SECONDS) -> TrainedNetwork:
     """Train the model's ``phi_u/u_scale`` on its workspace, then refit the output layer.
 
     Parameters
@@ -83,6 +136,11 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     refit_progress
         Called as ``progress(done, rounds)`` by the refit (see
         :func:`~verify.training.minimax.chebyshev_refit`; the last call is ``(n, n)``).
+    search_rounds, search_seconds
+        The refit's search rounds (0: none) and the time limit of each: the second pass's error
+        search (:func:`~verify.epsilon.search.search_error_counterexample`, sampled points with a
+        local ascent, then the MILP on boxes) asked for a point above the refit's sampled sup
+        (see :mod:`verify.training.minimax`).
 
     Returns
     -------
@@ -98,7 +156,9 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     figures = None
     seconds = res.seconds
     if refit:
-        rf = chebyshev_refit(net, model.target, lo, hi, seed=seed, progress=refit_progress)
+        rf = chebyshev_refit(net, model.target, lo, hi, seed=seed, progress=refit_progress,
+                             worst_point=search_above(model, search_seconds, seed) if search_rounds else None,
+                             search_rounds=search_rounds)
         net, seconds = rf.network, seconds + rf.seconds
         max_err, rms = sampled_error(net, model.target, lo, hi, res.eval_grid)
         figures = rf.to_dict()
