@@ -73,6 +73,11 @@ def _parse_decimal(text: str) -> Q | None:
         if len(m.group(1)) > MAX_DIGITS or len(m.group(2)) > MAX_DIGITS or int(m.group(2)) == 0:
             return None
         return Q(t)
+    return _decimal(t)
+
+
+def _decimal(t: str) -> Q | None:
+    """:func:`_parse_decimal` for a text without spaces and not a ratio (every JSON number)."""
     m = _NUMBER.match(t)
     if not m:
         return None
@@ -91,8 +96,20 @@ def _parse_decimal(text: str) -> Q | None:
 
 
 def _json_number(text: str) -> Q | _BadNumber:
-    q = _parse_decimal(text)
+    # JSON's grammar has no spaces or "/" in a number: _parse_decimal without its strip and ratio
+    q = _decimal(text) if len(text) <= 3 * MAX_DIGITS else None
     return _BadNumber(text) if q is None else q
+
+
+def _json_int(text: str, _small: dict[str, Q] = {}) -> Q | _BadNumber:  # noqa: B006 - a cache, never returned
+    """:func:`_json_number` for a JSON integer: the short ones (split dimensions, leaf markers,
+    small counts: most integers of a certificate) from a cache of immutable Fractions."""
+    q = _small.get(text)
+    if q is None:
+        q = _json_number(text)
+        if len(text) <= 3 and isinstance(q, Q):
+            _small[text] = q
+    return q
 
 
 class _Duplicate(Exception):
@@ -100,16 +117,43 @@ class _Duplicate(Exception):
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in pairs:
+    out = dict(pairs)
+    if len(out) == len(pairs):
+        return out
+    out = {}
+    for k, v in pairs:  # the first key written twice, as it comes
         if k in out:
             raise _Duplicate(k)
         out[k] = v
-    return out
+    return out  # pragma: no cover - unreachable: fewer keys than pairs means a duplicate
+
+
+def _within_limits(data: Any) -> bool:
+    """Whether :func:`_scan_paths` finds nothing to reject (the same elements, without building a
+    path for each: half of the reading time of a large certificate went to the paths)."""
+    stack: list[tuple[Any, int]] = [(data, 0)]
+    while stack:
+        x, depth = stack.pop()
+        items = x.values() if isinstance(x, dict) else x
+        if depth >= MAX_NESTING and len(items):
+            return False  # its elements are deeper than MAX_NESTING
+        for v in items:
+            if isinstance(v, (dict, list)):
+                stack.append((v, depth + 1))
+            elif isinstance(v, _BadNumber):
+                return False
+    return True
 
 
 def _scan(data: Any) -> None:
     """Reject nesting beyond MAX_NESTING and numbers beyond the limits, naming the JSON path."""
+    if isinstance(data, (dict, list)) and _within_limits(data):
+        return
+    _scan_paths(data)
+
+
+def _scan_paths(data: Any) -> None:
+    """:func:`_scan`, each element with its JSON path (the first one rejected is named)."""
     stack: list[tuple[Any, str, int]] = [(data, "", 0)]
     while stack:
         x, path, depth = stack.pop()
@@ -140,7 +184,7 @@ def load_exact(text: str | bytes, where: str = "certificate") -> Any:
         raise CheckFailure("structure", f"{where}: {name} is not a number")
 
     try:
-        data = json.loads(text, parse_float=_json_number, parse_int=_json_number,
+        data = json.loads(text, parse_float=_json_number, parse_int=_json_int,
                           parse_constant=bad_constant, object_pairs_hook=_no_duplicates)
     except _Duplicate as exc:
         raise CheckFailure("structure", f"{where}: key {str(exc)!r} appears twice in one object") from None
