@@ -32,6 +32,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from verify.numeric.defaults import EPSILON_TARGET_RATIO
 from verify.errors import CertificateRejected, InputError, Verdict
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -357,7 +358,7 @@ def certify(
     rel_tol: float | None = None,
     max_boxes: int | None = None,
     epsilon_rule: Literal["first", "second"] = "second",
-    epsilon_target_ratio: float = 1.01,
+    epsilon_target_ratio: float = EPSILON_TARGET_RATIO,
     time_limit: float | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -392,7 +393,8 @@ def certify(
     epsilon_rule : {"first", "second"}
         Leaf rule of the error-bound tree (network route).
     epsilon_target_ratio : float
-        Stop refining the error bound once certified/witness is at most this (network route).
+        Stop refining the error bound once certified/witness is at most this (network route; default
+        :data:`verify.numeric.defaults.EPSILON_TARGET_RATIO`).
     time_limit : float, optional
         Seconds shared among the stages that take a limit (network route; None: none). A stage
         stopped by it makes the certificate inconclusive, never verified.

@@ -22,6 +22,7 @@ import numpy as np
 from verify.certify.boxtree import decode_box_tree
 from verify.epsilon.claim import error_bound_claim
 from verify.errors import InputError, Verdict
+from verify.numeric.defaults import ERROR_SEARCH_MAX_BOXES
 from verify.numeric.exact import exact_number, exact_str
 from verify.numeric.rounding import float_down
 from verify.parallel import Engine
@@ -35,9 +36,9 @@ if TYPE_CHECKING:  # pragma: no cover
 CLAIM_TIME_LIMIT = 120.0
 #: Leaf budget of the refined box tree when a claim lies between the witness and the bound.
 CLAIM_MAX_LEAVES = 200_000
-#: Box budget of the MILP counterexample search on a claim
-#: (:func:`verify.epsilon.search_error_counterexample`'s default).
-ERROR_SEARCH_MAX_BOXES = 5000
+# ERROR_SEARCH_MAX_BOXES (imported above, re-exported): the box budget of the MILP counterexample
+# search on a claim, :func:`verify.epsilon.search_error_counterexample`'s default. Defined once, in
+# :mod:`verify.numeric.defaults`.
 
 __all__ = ["CLAIM_MAX_LEAVES", "CLAIM_TIME_LIMIT", "ERROR_SEARCH_MAX_BOXES", "ClaimOutcome", "decide_claim", "error_bound_claim", "kernel_check_epsilon", "parse_claim"]
 

@@ -20,6 +20,7 @@ from verify.audit.level import level_for_gain
 from verify.audit.loading import load_audited_network
 from verify.audit.result import AuditResult
 from verify.errors import InputError
+from verify.numeric.defaults import EPSILON_TARGET_RATIO
 from verify.numeric.exact import exact_str
 from verify.parallel import Engine
 
@@ -29,9 +30,9 @@ logger = logging.getLogger(__name__)
 #: regions before the audit warns (both are exact up to floating point). A warning never changes
 #: a verdict.
 RANGE_AGREEMENT_RTOL = 1e-7
-#: The target ratio of the audit's epsilon refinement (:func:`verify.epsilon.certify_epsilon`'s
-#: default, named here so that the progress measure stops where the refinement does).
-EPSILON_TARGET_RATIO = 1.01
+# EPSILON_TARGET_RATIO (imported above, re-exported): the target ratio of the audit's epsilon
+# refinement, :func:`verify.epsilon.certify_epsilon`'s default, so that the progress measure stops
+# where the refinement does. Defined once, in :mod:`verify.numeric.defaults`.
 
 __all__ = ["EPSILON_TARGET_RATIO", "RANGE_AGREEMENT_RTOL", "audit_network"]
 

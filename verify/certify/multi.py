@@ -42,6 +42,7 @@ from verify.certify.outcome import (
 )
 from verify.epsilon.claim import NETWORK_CLAIM_KEYS, SYSTEM_INFORMATIONAL
 from verify.errors import InputError, SolverError, Verdict
+from verify.numeric.defaults import EPSILON_TARGET_RATIO
 from verify.numeric.exact import exact_str
 from verify.parallel import Engine
 
@@ -189,7 +190,7 @@ def certify_multi(
     network_paths: Sequence[str] | None = None,
     networks: Sequence[ReluNetwork] | None = None,
     network_sources: Sequence[str] | None = None,
-    epsilon_target_ratio: float = 1.01,
+    epsilon_target_ratio: float = EPSILON_TARGET_RATIO,
     epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from verify.certify.certificate import LEVEL_BACKOFF
 from verify.errors import InputError, Verdict
+from verify.numeric.defaults import ERROR_SEARCH_MAX_BOXES
 from verify.parallel import DaskEngine, Engine
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -216,8 +217,9 @@ def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
     return kernel_check_verified(cert, status, reason, drop_witness, jobs, progress)
 
 
-#: Box budget of the second pass's MILP error search (its default; named here for its progress bar).
-ERROR_SEARCH_BOXES = 5000
+#: Box budget of the second pass's MILP error search (named here for its progress bar): the search's
+#: default, :data:`verify.numeric.defaults.ERROR_SEARCH_MAX_BOXES`, not a second definition.
+ERROR_SEARCH_BOXES = ERROR_SEARCH_MAX_BOXES
 
 
 def epsilon_progress(progress: Callable[[str, float], None], stage: str,

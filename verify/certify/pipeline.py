@@ -38,6 +38,7 @@ from verify.certify.outcome import (
 )
 from verify.errors import InputError, SolverError, Verdict
 from verify.gains import Gain, load_model_and_gain, validate_gain
+from verify.numeric.defaults import EPSILON_TARGET_RATIO
 from verify.parallel import Engine
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -62,7 +63,7 @@ def certify_model(
     config: str | None = None,
     gain_name: str | None = None,
     network_path: str | Sequence[str] | None = None,
-    epsilon_target_ratio: float = 1.01,
+    epsilon_target_ratio: float = EPSILON_TARGET_RATIO,
     epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,
@@ -128,7 +129,7 @@ def certify_objects(
     networks: ReluNetwork | Sequence[ReluNetwork],
     gain: Gain,
     *,
-    epsilon_target_ratio: float = 1.01,
+    epsilon_target_ratio: float = EPSILON_TARGET_RATIO,
     epsilon_rule: Literal["first", "second"] = "second",
     time_limit: float | None = None,
     progress: Callable[[str, float], None] | None = None,
@@ -152,7 +153,8 @@ def certify_objects(
     gain : Gain
         A gain validated for the model's (A, B) (checked again here, exactly).
     epsilon_target_ratio : float
-        Stop refining the error bound once certified/witness is at most this ratio.
+        Stop refining the error bound once certified/witness is at most this ratio (default
+        :data:`verify.epsilon.certify.EPSILON_TARGET_RATIO`).
     epsilon_rule : {"first", "second"}
         The leaf rule of the error-bound tree (:func:`verify.epsilon.certify_epsilon`'s ``rule``).
     time_limit : float, optional

@@ -359,10 +359,10 @@ def cmd_level(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-#: Default of ``verify certify --epsilon-target-ratio``: the error-bound tree is refined until the
-#: certified epsilon is at most this multiple of its witness (certify_model's ``epsilon_target_ratio``).
-EPSILON_TARGET_RATIO = 1.01
-
+# The defaults of ``verify certify --epsilon-target-ratio`` (the error-bound tree is refined until the
+# certified epsilon is at most this multiple of its witness) and ``--max-boxes`` (the direct route's
+# box budget): each defined once, in a light module (the stages are not loaded to build the help).
+from verify.numeric.defaults import DIRECT_MAX_BOXES, EPSILON_TARGET_RATIO
 
 #: An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
 ratio_above_one = float_above(1.0)
@@ -594,7 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="--method direct: target relative gap between the certified and the refuted level "
                          "(default 1e-3; below 1, smaller is tighter and slower)")
     ce.add_argument("--max-boxes", type=int_in(1, 10**9), default=None, metavar="N",
-                    help="--method direct: the box budget of the search (default 400000); beyond it the certified "
+                    help=f"--method direct: the box budget of the search (default {DIRECT_MAX_BOXES}); beyond it the certified "
                          "level is valid but further from the refuted one, and the output says so")
     ce.add_argument("--epsilon-target-ratio", type=ratio_above_one, default=None, metavar="R",
                     help="refine the error-bound tree until the certified epsilon is at most R times its witness "

@@ -27,6 +27,7 @@ from verify.direct.enclosure import DirectProblem, check_level
 from verify.direct.results import Counterexample, DirectCheck
 from verify.errors import InputError, Verdict
 from verify.numeric import tolerances as tol
+from verify.numeric.defaults import DIRECT_MAX_BOXES  # re-exported: the one definition
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.gains import Gain
@@ -38,9 +39,6 @@ __all__ = ["BOUNDARY_PROBES", "DIRECT_MAX_BOXES", "boundary_probe", "branch_and_
 logger = logging.getLogger(__name__)
 
 
-#: Default box budget of one branch and bound. Running out is inconclusive (fixed level) or leaves
-#: a larger gap (best first): never unsound.
-DIRECT_MAX_BOXES = 400_000
 
 
 #: Random points just inside the boundary of E(P, c) tried as counterexamples before a fixed-level

@@ -61,6 +61,14 @@ NEURON_BOUNDS: dict[str, Callable[[ReluNetwork, np.ndarray, np.ndarray], NeuronB
 
 
 def _box(name: str, values: Any, d: int) -> np.ndarray:
+    # Not verify.bounds.check_box, on purpose: the checks are the same (float vector of shape (d,),
+    # finite; lower <= upper is checked by NetworkBlock after both corners), but the messages are
+    # not, and tests pin both sets. This API addresses the user's arguments by position as they
+    # wrote them ("lower: expected 3 numbers (one per network input)", "lower[1] = 3.0 exceeds
+    # upper[1]": tests/api/test_block.py), check_box names the network's inputs ("lower: expected 2
+    # entries (z1, v), found shape 3", "lower: exceeds upper at v (2.0 > 1.0)": tests/bounds,
+    # tests/encoding). The block checks first, so its messages are the ones its users see; the
+    # bounds stage then re-checks the same box with check_box (redundant, never looser).
     try:
         arr = np.array(values, dtype=float)
     except (TypeError, ValueError):

@@ -45,7 +45,13 @@ from flint import fmpq
 
 from verify.epsilon.claim import error_bound_claim
 from verify.epsilon.enclosure import BoxEvaluator
-from verify.epsilon.inputs import check_defined, check_margin, check_pair, check_positive, resolve_box
+from verify.epsilon.inputs import (
+    check_defined,
+    check_margin,
+    check_pair,
+    check_positive,
+    resolve_box,
+)
 from verify.epsilon.numbers import ExactNumber, arb_exact, fmpq_fraction, round_decimal
 from verify.epsilon.program import EnclosureUndefined
 from verify.epsilon.results import EpsilonResult, Progress, Status
@@ -53,7 +59,9 @@ from verify.epsilon.taylor import TaylorLeaves
 from verify.epsilon.witness import Witness
 from verify.errors import DomainError, InputError
 from verify.network.core import ReluNetwork
-from verify.parallel import Engine, InProcess, Shared
+from verify.numeric.defaults import (
+    EPSILON_TARGET_RATIO,  # re-exported: the one definition
+)
 from verify.numeric.exact import exact_str
 from verify.numeric.rounding import float_down, float_up
 from verify.numeric.tolerances import (
@@ -64,13 +72,15 @@ from verify.numeric.tolerances import (
     EPSILON_STEER_MARGIN,
     EPSILON_WITNESS_BACKOFF,
 )
+from verify.parallel import Engine, InProcess, Shared
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.model.model import FlatModel
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["certify_epsilon"]
+
+__all__ = ["EPSILON_TARGET_RATIO", "certify_epsilon"]
 
 
 class _Tree:
@@ -303,7 +313,7 @@ def certify_epsilon(
     *,
     lower: Sequence[ExactNumber] | None = None,
     upper: Sequence[ExactNumber] | None = None,
-    target_ratio: float = 1.01,
+    target_ratio: float = EPSILON_TARGET_RATIO,
     max_leaves: int = 60000,
     time_limit: float = 120.0,
     seed: int = 0,
@@ -329,7 +339,8 @@ def certify_epsilon(
         The box to tile (default: the workspace ``model.workspace_exact``); exact numbers
         (floats are their binary value, strings their decimal).
     target_ratio
-        Stop refining when ``epsilon / lower <= target_ratio`` (> 1).
+        Stop refining when ``epsilon / lower <= target_ratio`` (> 1; default
+        :data:`~verify.epsilon.certify.EPSILON_TARGET_RATIO`).
     max_leaves
         Budget of leaves of the tree.
     time_limit

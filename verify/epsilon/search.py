@@ -48,22 +48,36 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from verify.epsilon.enclosure import BoxEvaluator
-from verify.epsilon.inputs import check_defined, check_margin, check_pair, check_positive, resolve_box
+from verify.epsilon.inputs import (
+    check_defined,
+    check_margin,
+    check_pair,
+    check_positive,
+    resolve_box,
+)
 from verify.epsilon.numbers import ExactNumber, arb_exact, exact_value
 from verify.epsilon.results import ErrorSearchResult, Progress, SearchStatus
 from verify.epsilon.witness import Witness
 from verify.errors import DomainError, InputError, SolverError
 from verify.network.core import ReluNetwork
+from verify.numeric.defaults import (
+    ERROR_SEARCH_MAX_BOXES,  # re-exported: the one definition
+)
 from verify.numeric.exact import exact_str
 from verify.numeric.rounding import float_down, float_up
-from verify.numeric.tolerances import EPSILON_CANDIDATE_SLACK, EPSILON_MILP_MARGIN_ABS, EPSILON_MILP_MARGIN_REL
+from verify.numeric.tolerances import (
+    EPSILON_CANDIDATE_SLACK,
+    EPSILON_MILP_MARGIN_ABS,
+    EPSILON_MILP_MARGIN_REL,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.model.model import FlatModel
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["AffineEstimator", "RatioProgress", "search_error_counterexample", "tilted_network"]
+
+__all__ = ["ERROR_SEARCH_MAX_BOXES", "AffineEstimator", "RatioProgress", "search_error_counterexample", "tilted_network"]
 
 
 class RatioProgress:
@@ -278,7 +292,7 @@ def search_error_counterexample(
     lower: Sequence[ExactNumber] | None = None,
     upper: Sequence[ExactNumber] | None = None,
     time_limit: float = 60.0,
-    max_boxes: int = 5000,
+    max_boxes: int = ERROR_SEARCH_MAX_BOXES,
     presample: bool = True,
     seed: int = 0,
     progress: Progress | None = None,
@@ -305,7 +319,7 @@ def search_error_counterexample(
     time_limit
         Seconds in all. Running out gives ``'inconclusive'``.
     max_boxes
-        Budget of boxes examined.
+        Budget of boxes examined (default :data:`~verify.epsilon.search.ERROR_SEARCH_MAX_BOXES`).
     presample
         First try sampled points with local ascent (cheap refutations).
     seed
