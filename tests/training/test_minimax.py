@@ -251,3 +251,21 @@ def test_refit_lp_is_retried_at_highs_default_tolerance(quad: tuple[Any, ReluNet
     sol = _fit(H, y)
     assert tols == [LP_FEASIBILITY_TOL, REFIT_LP_RETRY_TOL]
     assert sol is not None and np.max(np.abs(H @ sol[0][:-1] + sol[0][-1] - y)) == pytest.approx(sol[1], rel=1e-5)
+
+
+def test_verify_train_search_rounds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`verify train --search-rounds K` runs the error search after the sampled rounds: a barely
+    trained 3-neuron network has points above its sampled sup, the search finds them, the counts
+    reach the JSON, the network's metadata and the printed line; the default runs none."""
+    from verify.cli import main
+
+    base = ["train", "quad1d", "--hidden", "3", "--mse-steps", "40", "--minimax-steps", "0", "--restarts", "1", "--seed", "1"]
+    assert main([*base, "--search-rounds", "2", "--out", str(tmp_path / "a.json"), "--json"]) == 0
+    rf = json.loads(capsys.readouterr().out)["minimax_refit"]
+    assert rf["search_rounds"] == 2 and rf["search_points"] == 2  # the search finds a point in each round
+    meta = load_network(tmp_path / "a.json").metadata["training"]["minimax_refit"]
+    assert meta["search_rounds"] == rf["search_rounds"] and meta["search_points"] == rf["search_points"]
+    assert main([*base, "--search-rounds", "1", "--out", str(tmp_path / "b.json")]) == 0
+    assert "1 search round:" in capsys.readouterr().out
+    assert main([*base, "--out", str(tmp_path / "c.json"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["minimax_refit"]["search_rounds"] == 0

@@ -182,6 +182,14 @@ def _jobs(args: argparse.Namespace) -> int:
     return args.jobs if args.jobs is not None else max(1, min(args.restarts, 2 * (os.cpu_count() or 1)))
 
 
+def _search_note(rf: dict[str, Any]) -> str:
+    """The refit's search rounds for the line ``verify train`` prints (nothing when none ran)."""
+    n = rf.get("search_rounds", 0)
+    if not n:
+        return ""
+    return f", {n} search round{'s' if n != 1 else ''}: {rf.get('search_points', 0)} points above the sampled sup"
+
+
 def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) -> dict[str, Any]:
     """Train one network (and refit it unless ``--no-refit``); its figures and the network."""
     from verify.training import train_for_sup
@@ -189,7 +197,8 @@ def _train_one(model: Any, args: argparse.Namespace, hidden: tuple[int, ...]) ->
     with Progress(f"training {model.name} ({'-'.join(map(str, hidden))})") as bar:
         tn = train_for_sup(model, hidden, seed=args.seed, mse_steps=args.mse_steps, minimax_steps=args.minimax_steps,
                            restarts=args.restarts, refit=args.refit, progress=lambda f: bar.stage("torch", f),
-                           jobs=_jobs(args), refit_progress=bar.counter("minimax refit", "rounds"))
+                           jobs=_jobs(args), refit_progress=bar.counter("minimax refit", "rounds"),
+                           search_rounds=args.search_rounds)
     return {"network": tn.network, **tn.summary()}
 
 
@@ -267,7 +276,7 @@ def _train_input(model: Any, args: argparse.Namespace) -> dict[str, Any]:
             t = tried[-1]
             rf = t["minimax_refit"]
             extra = (f" (minimax refit: {t['sampled_max_error_before_refit']:.3e} -> {t['sampled_max_error']:.3e}, "
-                     f"{rf['rounds']} exchange rounds)") if rf else ""
+                     f"{rf['rounds']} exchange rounds{_search_note(rf)})") if rf else ""
             print(f"{label.strip()} width {'-'.join(map(str, t['hidden']))}: sampled max error "
                   f"{t['sampled_max_error']:.3e}{extra}, {t['seconds']:.1f} s".lstrip(), flush=True)
         if target is not None and tried[-1]["sampled_max_error"] <= target:
@@ -362,7 +371,7 @@ def cmd_level(args: argparse.Namespace) -> int:
 # The defaults of ``verify certify --epsilon-target-ratio`` (the error-bound tree is refined until the
 # certified epsilon is at most this multiple of its witness) and ``--max-boxes`` (the direct route's
 # box budget): each defined once, in a light module (the stages are not loaded to build the help).
-from verify.numeric.defaults import DIRECT_MAX_BOXES, EPSILON_TARGET_RATIO
+from verify.numeric.defaults import DIRECT_MAX_BOXES, EPSILON_TARGET_RATIO, SEARCH_ROUNDS, SEARCH_SECONDS
 
 #: An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
 ratio_above_one = float_above(1.0)
@@ -526,6 +535,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes for the restarts (default: one per restart, at most two per core; same network)")
     t.add_argument("--no-refit", dest="refit", action="store_false",
                    help="skip the minimax refit of the output layer (Chebyshev LP with an exchange loop; on by default)")
+    t.add_argument("--search-rounds", type=int_in(0, 100), default=SEARCH_ROUNDS, metavar="K",
+                   help="after the refit's sampled rounds, up to K rounds that ask the second pass's error search "
+                        f"(sampling with local ascent, then MILP; {SEARCH_SECONDS:g} s each) for a point above the "
+                        f"sampled sup and refit with it (default {SEARCH_ROUNDS}: off; from four inputs on a sample "
+                        "misses the worst points, and the rounds make the refit's sup honest, rarely smaller)")
     t.add_argument("--input", metavar="NAME", help="train only this input's network (models with several inputs; "
                                                   "default: every input, each into its configured file)")
     t.add_argument("--out", help="output file (default: the model's network file)")

@@ -13,6 +13,7 @@ import numpy as np
 
 from verify.errors import InputError, first_line
 from verify.network.core import ReluNetwork
+from verify.numeric.defaults import SEARCH_ROUNDS, SEARCH_SECONDS  # re-exported: the one definition
 from verify.network.train import TrainSettings, sampled_error, train_network
 from verify.training.minimax import chebyshev_refit
 
@@ -23,15 +24,6 @@ __all__ = ["SEARCH_ROUNDS", "SEARCH_SECONDS", "TrainedNetwork", "search_above", 
 
 logger = logging.getLogger(__name__)
 
-#: Search rounds of the refit by default (points above the sampled sup found by the error search;
-#: ``verify train --search-rounds K``), and the time limit of each. Off by default, measured: at
-#: four inputs (models/maglev, 4-16-1) the search finds points 8-19 % above the refit's
-#: 100,000-point validation sup in under a second each, yet the output layer refitted with them is
-#: no better on a dense 2,000,000-point sample (0.18038 with and without: the rest of the error is
-#: in the hidden layers); at three (Quad1D, 32 neurons) it finds none in 15 s. What the rounds buy
-#: is an honest refit sup (0.1786 instead of 0.1622 there), at seconds a round.
-SEARCH_ROUNDS = 0
-SEARCH_SECONDS = 5.0
 
 
 def search_above(model: FlatModel, seconds: float, seed: int = 0) -> Callable[[ReluNetwork, float], np.ndarray | None]:
