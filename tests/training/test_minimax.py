@@ -110,7 +110,14 @@ def test_verify_train_refits_by_default(tmp_path: Path, capsys: pytest.CaptureFi
 
 def test_training_point_sets_do_not_grow_with_the_dimension() -> None:
     """Grids up to the budget (three inputs keep their grids), samples with the corners beyond."""
-    from verify.network.train import MAX_GRID_POINTS, MAX_TRAIN_POINTS, grid, point_set, train_network, TrainSettings
+    from verify.network.train import (
+        MAX_GRID_POINTS,
+        MAX_TRAIN_POINTS,
+        TrainSettings,
+        grid,
+        point_set,
+        train_network,
+    )
 
     lo3, hi3 = -np.ones(3), np.ones(3)
     assert np.array_equal(point_set(lo3, hi3, 41, 0), grid(lo3, hi3, 41))
@@ -206,7 +213,10 @@ def test_search_rounds_count_the_points_found_in_the_sup(quad: tuple[Any, ReluNe
     err_p0 = abs(float(res.network.forward(p0[None])[0] - spiked(p0[None])[0]))
     assert res.sup_after >= err_p0 > 0.01
     assert asked[0] == plain.sup_after  # the search starts from the sampled refit
-    same = chebyshev_refit(net, model.target, lo, hi, worst_point=lambda n, s: None)
+    # sup_before is the original layer's sup on the same enlarged set: never below sup_after
+    err0 = abs(float(net.forward(p0[None])[0] - spiked(p0[None])[0]))
+    assert res.sup_before >= max(err0, res.sup_after)
+    same = chebyshev_refit(net, model.target, lo, hi, worst_point=lambda n, s: None, search_rounds=1)
     assert same.search_rounds == 1 and same.search_points == 0
     assert same.network.weights[-1].tobytes() == refit.network.weights[-1].tobytes()
     assert same.sup_after == refit.sup_after
@@ -221,7 +231,7 @@ def test_error_search_oracle_finds_points_above_and_none_far_above(quad: tuple[A
     from verify.training.fit import search_above
 
     model, net = quad
-    find = search_above(model, 5.0)
+    find = search_above(model)
     p = find(net, 0.001)
     assert p is not None and p.shape == (3,)
     assert abs(float(net.forward(p[None])[0] - model.target(p[None])[0])) > 0.001
@@ -269,3 +279,31 @@ def test_verify_train_search_rounds(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "1 search round:" in capsys.readouterr().out
     assert main([*base, "--out", str(tmp_path / "c.json"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["minimax_refit"]["search_rounds"] == 0
+
+
+def test_search_rounds_need_the_refit_and_survive_a_failing_search(quad: tuple[Any, ReluNetwork], tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """`--search-rounds` with `--no-refit` is a usage error (exit 2, one line, no file); a search that
+    fails on the model (a domain error) ends the search rounds, it does not lose the training."""
+    from verify.cli import main
+    from verify.errors import DomainError
+    from verify.training import fit
+
+    out = tmp_path / "n.json"
+    assert main(["train", "quad1d", "--hidden", "3", "--no-refit", "--search-rounds", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--search-rounds" in err[0] and not out.exists()
+
+    model, net = quad
+
+    def broken(*args: Any, **kw: Any) -> Any:
+        raise DomainError("phi_u undefined near the workspace's edge")
+
+    import verify.epsilon.search as search_mod
+
+    orig = search_mod.search_error_counterexample
+    search_mod.search_error_counterexample = broken
+    try:
+        assert fit.search_above(model)(net, 0.0) is None
+    finally:
+        search_mod.search_error_counterexample = orig

@@ -154,7 +154,7 @@ def certify_objects(
         A gain validated for the model's (A, B) (checked again here, exactly).
     epsilon_target_ratio : float
         Stop refining the error bound once certified/witness is at most this ratio (default
-        :data:`verify.epsilon.certify.EPSILON_TARGET_RATIO`).
+        :data:`verify.numeric.defaults.EPSILON_TARGET_RATIO`).
     epsilon_rule : {"first", "second"}
         The leaf rule of the error-bound tree (:func:`verify.epsilon.certify_epsilon`'s ``rule``).
     time_limit : float, optional

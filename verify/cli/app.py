@@ -38,19 +38,27 @@ from verify.cli.common import (
     EXIT_STDOUT_CLOSED,
     Parser,
     Progress,
-    add_parallel_options,
-    parallel_engine,
     add_allow_pickle,
+    add_parallel_options,
     command,
     emit_json,
     exact_number_fields,
-    int_in,
     float_above,
+    int_in,
+    parallel_engine,
     positive_float,
     set_progress_mode,
 )
 from verify.errors import SolverError, VerifyError, exit_code, first_line
 from verify.files.outpaths import check_output_file
+
+# the defaults the help texts show, each defined once in a light module (the stages stay unloaded)
+from verify.numeric.defaults import (
+    DIRECT_MAX_BOXES,
+    EPSILON_TARGET_RATIO,
+    REFIT_SEARCH_BUDGET,
+    REFIT_SEARCH_ROUNDS,
+)
 
 #: Loggers of the solvers and modelling layers below the toolkit. They relay every solver log line
 #: (HiGHS through Pyomo's appsi: thousands per certify run), so they stay at WARNING unless -vv.
@@ -240,6 +248,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from verify.errors import InputError
     from verify.model import load_model
 
+    if args.search_rounds and not args.refit:
+        raise InputError("--search-rounds: the search rounds are part of the refit; drop --no-refit or --search-rounds")
     whole = load_model(args.model, config=args.config)
     names = [i.name for i in whole.inputs] if whole.m > 1 else [whole.input_name]
     if args.input is not None and args.input not in names:
@@ -315,7 +325,13 @@ def cmd_level(args: argparse.Namespace) -> int:
     """Run ``verify level``: the largest invariant level for a problem file (per-region QPs, MIQP or SCIP)."""
     from verify.errors import InputError
     from verify.files.jsonio import read_json
-    from verify.level import LevelProblem, check_decay, decay_status, level_miqp, level_qp
+    from verify.level import (
+        LevelProblem,
+        check_decay,
+        decay_status,
+        level_miqp,
+        level_qp,
+    )
 
     path = Path(args.problem)
     problem = LevelProblem.from_dict(read_json(path, what="problem file"), source=str(path))
@@ -367,11 +383,6 @@ def cmd_level(args: argparse.Namespace) -> int:
         print("note: floating-point optimum, not a certificate (see `verify certify`)")
     return EXIT_OK
 
-
-# The defaults of ``verify certify --epsilon-target-ratio`` (the error-bound tree is refined until the
-# certified epsilon is at most this multiple of its witness) and ``--max-boxes`` (the direct route's
-# box budget): each defined once, in a light module (the stages are not loaded to build the help).
-from verify.numeric.defaults import DIRECT_MAX_BOXES, EPSILON_TARGET_RATIO, SEARCH_ROUNDS, SEARCH_SECONDS
 
 #: An argparse type: a finite number above 1 (usage error, exit 2, otherwise).
 ratio_above_one = float_above(1.0)
@@ -535,10 +546,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes for the restarts (default: one per restart, at most two per core; same network)")
     t.add_argument("--no-refit", dest="refit", action="store_false",
                    help="skip the minimax refit of the output layer (Chebyshev LP with an exchange loop; on by default)")
-    t.add_argument("--search-rounds", type=int_in(0, 100), default=SEARCH_ROUNDS, metavar="K",
+    t.add_argument("--search-rounds", type=int_in(0, 100), default=REFIT_SEARCH_ROUNDS, metavar="K",
                    help="after the refit's sampled rounds, up to K rounds that ask the second pass's error search "
-                        f"(sampling with local ascent, then MILP; {SEARCH_SECONDS:g} s each) for a point above the "
-                        f"sampled sup and refit with it (default {SEARCH_ROUNDS}: off; from four inputs on a sample "
+                        f"(sampling with local ascent, then MILP on at most {REFIT_SEARCH_BUDGET} boxes) for a point above the "
+                        f"sampled sup and refit with it (default {REFIT_SEARCH_ROUNDS}: off; from four inputs on a sample "
                         "misses the worst points, and the rounds make the refit's sup honest, rarely smaller)")
     t.add_argument("--input", metavar="NAME", help="train only this input's network (models with several inputs; "
                                                   "default: every input, each into its configured file)")

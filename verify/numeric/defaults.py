@@ -8,7 +8,7 @@ load the stages themselves (scipy, pyomo) before a command is chosen.
 
 from __future__ import annotations
 
-__all__ = ["DIRECT_MAX_BOXES", "EPSILON_TARGET_RATIO", "ERROR_SEARCH_MAX_BOXES", "SEARCH_ROUNDS", "SEARCH_SECONDS"]
+__all__ = ["DIRECT_MAX_BOXES", "EPSILON_TARGET_RATIO", "ERROR_SEARCH_MAX_BOXES", "REFIT_SEARCH_BUDGET", "REFIT_SEARCH_ROUNDS", "REFIT_SEARCH_SECONDS"]
 
 #: Default target ratio of the error-bound refinement (:func:`verify.epsilon.certify_epsilon`): the
 #: box tree is refined until the certified epsilon is at most this multiple of its witness (> 1;
@@ -22,12 +22,15 @@ ERROR_SEARCH_MAX_BOXES = 5000
 #: out is inconclusive (fixed level) or leaves a larger gap (best first): never unsound.
 DIRECT_MAX_BOXES = 400_000
 #: Search rounds of the training refit by default (:func:`verify.training.train_for_sup`; points
-#: above the sampled sup found by the error search; ``verify train --search-rounds K``), and the time
-#: limit of each. Off by default, measured: at
-#: four inputs (models/maglev, 4-16-1) the search finds points 8-19 % above the refit's
-#: 100,000-point validation sup in under a second each, yet the output layer refitted with them is
-#: no better on a dense 2,000,000-point sample (0.18038 with and without: the rest of the error is
-#: in the hidden layers); at three (Quad1D, 32 neurons) it finds none in 15 s. What the rounds buy
-#: is an honest refit sup (0.1786 instead of 0.1622 there), at seconds a round.
-SEARCH_ROUNDS = 0
-SEARCH_SECONDS = 5.0
+#: above the sampled sup found by the error search; ``verify train --search-rounds K``), the box
+#: budget of each search (which makes it deterministic; about 5 s at three inputs and 32 neurons)
+#: and a time limit that only guards against a pathological search (reaching it would make the
+#: refit depend on the machine's speed). Off by default, measured: at four inputs (models/maglev,
+#: 4-16-1) the search finds points 8-19 % above the refit's 100,000-point validation sup in under a
+#: second each, yet the output layer refitted with them is no better on a dense 2,000,000-point
+#: sample (0.18038 with and without: the rest of the error is in the hidden layers); at three
+#: (Quad1D, 32 neurons) it finds none in 15 s. What the rounds buy is an honest refit sup (0.1786
+#: instead of 0.1622 there), at seconds a round.
+REFIT_SEARCH_ROUNDS = 0
+REFIT_SEARCH_BUDGET = 100
+REFIT_SEARCH_SECONDS = 120.0

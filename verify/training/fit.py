@@ -11,22 +11,27 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from verify.errors import InputError, first_line
+from verify.errors import DomainError, InputError, SolverError, first_line
 from verify.network.core import ReluNetwork
-from verify.numeric.defaults import SEARCH_ROUNDS, SEARCH_SECONDS  # re-exported: the one definition
 from verify.network.train import TrainSettings, sampled_error, train_network
+from verify.numeric.defaults import (  # re-exported: the one definition
+    REFIT_SEARCH_BUDGET,
+    REFIT_SEARCH_ROUNDS,
+    REFIT_SEARCH_SECONDS,
+)
 from verify.training.minimax import chebyshev_refit
 
 if TYPE_CHECKING:  # pragma: no cover
     from verify.model.model import FlatModel
 
-__all__ = ["SEARCH_ROUNDS", "SEARCH_SECONDS", "TrainedNetwork", "search_above", "train_for_sup"]
+__all__ = ["REFIT_SEARCH_BUDGET", "REFIT_SEARCH_ROUNDS", "REFIT_SEARCH_SECONDS", "TrainedNetwork", "search_above", "train_for_sup"]
 
 logger = logging.getLogger(__name__)
 
 
 
-def search_above(model: FlatModel, seconds: float, seed: int = 0) -> Callable[[ReluNetwork, float], np.ndarray | None]:
+def search_above(model: FlatModel, boxes: int = REFIT_SEARCH_BUDGET, seed: int = 0,
+                 seconds: float = REFIT_SEARCH_SECONDS) -> Callable[[ReluNetwork, float], np.ndarray | None]:
     """A ``worst_point`` for :func:`~verify.training.minimax.chebyshev_refit`: the error search of
     the second pass (:func:`~verify.epsilon.search.search_error_counterexample`) asked whether the
     network's error exceeds ``sup`` anywhere on the workspace.
@@ -35,23 +40,27 @@ def search_above(model: FlatModel, seconds: float, seed: int = 0) -> Callable[[R
     ----------
     model : FlatModel
         The model (single-input view) whose ``phi_u/u_scale`` the network approximates.
-    seconds : float
-        Time limit of one search.
+    boxes : int
+        Box budget of one search (the search is deterministic within it).
     seed : int
         Seed of the search's sampling.
+    seconds : float
+        Time limit of one search (a guard; reaching it makes the outcome depend on the machine).
 
     Returns
     -------
     callable
         ``find(network, sup)``: the re-evaluated point (network-input order) where the error
-        exceeds ``sup``, or None when the search proved there is none or ran out of time.
+        exceeds ``sup``, or None when the search proved there is none, used its budget, or could
+        not run (a model or solver failure is logged: the sampled refit stands).
     """
     from verify.epsilon.search import search_error_counterexample
 
     def find(net: ReluNetwork, sup: float) -> np.ndarray | None:
         try:
-            res = search_error_counterexample(model, net, repr(float(sup)), time_limit=seconds, seed=seed)
-        except InputError as exc:  # a model the search does not handle: the sampled refit stands
+            res = search_error_counterexample(model, net, repr(float(sup)), time_limit=seconds, max_boxes=boxes,
+                                              seed=seed)
+        except (InputError, DomainError, SolverError) as exc:  # the search cannot run here: the sampled refit stands
             logger.info("refit: no error search (%s)", first_line(exc))
             return None
         logger.debug("refit search: %s", res.reason)
@@ -107,7 +116,7 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
                   minimax_steps: int = 4000, restarts: int = 3, refit: bool = True,
                   progress: Callable[[float], None] | None = None, jobs: int = 1,
                   refit_progress: Callable[[int, int], None] | None = None,
-                  search_rounds: int = SEARCH_ROUNDS, search_seconds: float = SEARCH_SECONDS) -> TrainedNetwork:
+                  search_rounds: int = REFIT_SEARCH_ROUNDS, search_boxes: int = REFIT_SEARCH_BUDGET) -> TrainedNetwork:
     """Train the model's ``phi_u/u_scale`` on its workspace, then refit the output layer.
 
     Parameters
@@ -128,8 +137,8 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     refit_progress
         Called as ``progress(done, rounds)`` by the refit (see
         :func:`~verify.training.minimax.chebyshev_refit`; the last call is ``(n, n)``).
-    search_rounds, search_seconds
-        The refit's search rounds (0: none) and the time limit of each: the second pass's error
+    search_rounds, search_boxes
+        The refit's search rounds (0: none) and the box budget of each: the second pass's error
         search (:func:`~verify.epsilon.search.search_error_counterexample`, sampled points with a
         local ascent, then the MILP on boxes) asked for a point above the refit's sampled sup
         (see :mod:`verify.training.minimax`).
@@ -149,7 +158,7 @@ def train_for_sup(model: FlatModel, hidden: tuple[int, ...], *, seed: int = 0, m
     seconds = res.seconds
     if refit:
         rf = chebyshev_refit(net, model.target, lo, hi, seed=seed, progress=refit_progress,
-                             worst_point=search_above(model, search_seconds, seed) if search_rounds else None,
+                             worst_point=search_above(model, search_boxes, seed) if search_rounds else None,
                              search_rounds=search_rounds)
         net, seconds = rf.network, seconds + rf.seconds
         max_err, rms = sampled_error(net, model.target, lo, hi, res.eval_grid)

@@ -19,8 +19,9 @@ the second pass's error search, :func:`verify.epsilon.search.search_error_counte
 for a point above the current sup), *search rounds* follow the sampled ones: the point found and a
 local ascent from it join both the LP set and the validation set, every candidate is re-ranked on
 the enlarged validation set, and the LP is solved again, until the search finds no point above
-the sup (or ``search_rounds`` rounds). Deterministic for a given ``seed`` and a deterministic
-search.
+the sup (or ``search_rounds`` rounds); ``sup_before`` is then the original layer's sup on the
+same enlarged set, so the refit still never reports more than it started from. Deterministic for
+a given ``seed`` and a deterministic search (``verify train``'s has a box budget).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 
 from verify.errors import InputError
 from verify.network.core import ReluNetwork
+from verify.numeric.defaults import REFIT_SEARCH_ROUNDS
 from verify.numeric.tolerances import LP_FEASIBILITY_TOL, REFIT_LP_RETRY_TOL
 from verify.solvers.lp import solve_lp
 
@@ -53,7 +55,8 @@ class RefitResult:
         The network with the refitted output layer (the input network when no candidate was
         better).
     sup_before, sup_after
-        Sampled max error on the validation set before and after.
+        Sampled max error of the original and of the returned output layer on the final
+        validation set (enlarged by search rounds, if any).
     rounds
         Exchange rounds run (LP solves).
     points
@@ -145,7 +148,7 @@ def chebyshev_refit(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     worst_point: Callable[[ReluNetwork, float], np.ndarray | None] | None = None,
-    search_rounds: int = 6,
+    search_rounds: int = REFIT_SEARCH_ROUNDS,
 ) -> RefitResult:
     """Refit the output layer of ``net`` for the least sampled max error (see the module docstring).
 
@@ -178,7 +181,8 @@ def chebyshev_refit(
         network's error exceeds ``sup``, or None when none was found. Called with the best
         network so far and its validation sup after the sampled rounds (see the module docstring).
     search_rounds
-        Largest number of search rounds (used only with ``worst_point``).
+        Largest number of search rounds with ``worst_point`` (default
+        :data:`verify.numeric.defaults.REFIT_SEARCH_ROUNDS`: none).
 
     Returns
     -------
@@ -258,8 +262,9 @@ def chebyshev_refit(
         start = np.clip(np.asarray(point, dtype=float).reshape(1, d), lower, upper)
         new = np.vstack([start, _ascend(err_of(w, c), start, lower, upper, rng)])
         y_new = np.asarray(target(new), dtype=float)
-        if not np.all(np.isfinite(y_new)):
-            raise InputError("refit: the target is not finite at a point the search found")
+        if not np.all(np.isfinite(y_new)):  # outside phi_u's domain: the sampled refit stands
+            logger.info("refit: the target is not finite at a point the search found; search rounds end")
+            break
         V, yV, HV = np.vstack([V, new]), np.concatenate([yV, y_new]), np.vstack([HV, _hidden(net, new)])
         sups = [float(np.max(np.abs(HV @ cw + cc - yV))) for cw, cc in candidates]  # re-ranked on the larger V
         best = (min(sups), int(np.argmin(sups)))
@@ -270,6 +275,8 @@ def chebyshev_refit(
             break
     if progress is not None:
         progress(n_rounds, n_rounds)
+    if n_found:  # the original layer's sup on the same (enlarged) validation set as sup_after
+        sup0 = float(np.max(np.abs(HV @ W_out[0] + b_out[0] - yV)))
     w_best, c_best = candidates[best[1]]
     out = net if best[1] == 0 else _with_output(net, w_best, c_best)
     return RefitResult(out, sup0, best[0], n_rounds, int(X.shape[0]), time.perf_counter() - t0, tuple(history),
