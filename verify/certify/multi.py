@@ -37,6 +37,7 @@ from verify.certify.outcome import (
     second_pass,
     check_trained_for,
     kernel_decides,
+    check_network_inputs,
     kernel_jobs,
     stage_lines,
 )
@@ -102,15 +103,9 @@ def load_networks(model: FlatModel, network_paths: Sequence[str] | None) -> list
         if not path.is_file():
             raise InputError(f"{path}: no network file for input {view.input_name}; run `verify train {model.name}` first")
         net = load_network(path, inputs=model.network_inputs)
-        _check_inputs(model, net, str(path))
+        check_network_inputs(model, net, str(path))
         out.append((view, net, path))
     return out
-
-
-def _check_inputs(model: FlatModel, net: ReluNetwork, label: str) -> None:
-    if net.inputs != tuple(model.network_inputs):
-        raise InputError(f"{label}.inputs: expected {list(model.network_inputs)} (the model's network inputs), "
-                         f"found {list(net.inputs)}")
 
 
 def system_claim(model: FlatModel) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -260,7 +255,7 @@ def certify_multi(
             raise InputError(f"network_sources: expected {len(networks)} (one per network), found {len(network_sources)}")
         labels = list(network_sources) if network_sources is not None else [f"networks[{j}]" for j in range(len(views))]
         for net, label in zip(networks, labels):
-            _check_inputs(model, net, label)
+            check_network_inputs(model, net, label)
         runs = [_Input(view=v, net=n, path=None if network_sources is None else Path(lab))
                 for v, n, lab in zip(views, networks, labels)]
     warnings = [check_trained_for(r.net, model, label, allow=allow_model_mismatch, hint=mismatch_hint)

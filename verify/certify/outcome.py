@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "second_pass", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
+__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "check_network_inputs", "second_pass", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
            "kernel_decides", "kernel_jobs"]
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
@@ -85,6 +85,28 @@ def stage_lines(lines: list[str] | None, on_line: Callable[[str], None] | None) 
     if lines is not None:
         return lines
     return StageLines(on_line)
+
+
+def check_network_inputs(model: FlatModel, net: ReluNetwork, label: str) -> None:
+    """Refuse a network whose inputs are not the model's network inputs (names and order).
+
+    Parameters
+    ----------
+    model : FlatModel
+        The model being certified.
+    net : ReluNetwork
+        The network.
+    label : str
+        Where the network came from (its file, or ``"network"``): the start of the message.
+
+    Raises
+    ------
+    InputError
+        ``<label>.inputs: expected [...] (the model's network inputs), found [...]``.
+    """
+    if net.inputs != tuple(model.network_inputs):
+        raise InputError(f"{label}.inputs: expected {list(model.network_inputs)} (the model's network inputs), "
+                         f"found {list(net.inputs)}")
 
 
 #: How the refusal of a network trained for another model ends, by caller.

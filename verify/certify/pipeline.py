@@ -33,6 +33,7 @@ from verify.certify.outcome import (
     second_pass,
     check_trained_for,
     kernel_decides,
+    check_network_inputs,
     kernel_jobs,
     stage_lines,
 )
@@ -243,8 +244,7 @@ def _certify_single(
     from verify.level.proof import ProofError, build_inclusion_tree
 
     label = source if source is not None else "network"
-    if net.inputs != tuple(model.network_inputs):
-        raise InputError(f"{label}.inputs: expected {list(model.network_inputs)} (the model's network inputs), found {list(net.inputs)}")
+    check_network_inputs(model, net, label)
     warning = check_trained_for(net, model, label, allow=allow_model_mismatch, hint=mismatch_hint)
     origin = f"from {Path(source).name}" if source is not None else "(in memory)"
     lines.append(f"model {model.name}" + (f" (config {model.config})" if model.config else "") +
