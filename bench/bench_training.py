@@ -34,10 +34,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import torch  # noqa: E402
+import torch
 
-from verify.model import load_model  # noqa: E402
-from verify.network.train import _backward, _forward, retain_freed_memory, training_points  # noqa: E402
+from verify.model import load_model
+from verify.network.train import (
+    _backward,
+    _forward,
+    retain_freed_memory,
+    training_points,
+)
 
 
 def _layers(sizes: list[int], seed: int) -> list[torch.nn.Linear]:
