@@ -27,7 +27,7 @@ def test_certify_the_example(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     res = json.loads(capsys.readouterr().out)
     assert res["status"] == "verified"
     assert check_file(str(out))["status"] == "verified"
-    assert float(res["level"]) > 0.1  # 0.97 of the direct route's 0.1081 (README)
+    assert float(res["level"]) > 0.1  # 0.972 of the direct route's 0.1081 (README)
 
 
 def test_train_the_example(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
