@@ -241,20 +241,14 @@ def check(certificate: str | Path | Mapping[str, Any], *, jobs: int = 1) -> dict
 
 
 def _read_certificate(path: str | Path) -> bytes:
-    """A certificate file's bytes; an unreadable file is the kernel's ``structure`` failure (as in
-    :func:`verify.check.check_file`), reported as :class:`InputError`."""
-    from verify.check import CheckFailure
+    """A certificate file's bytes, read by the kernel's own reader (:func:`verify.check.read_file`);
+    its ``structure`` failure reported as :class:`InputError`."""
+    from verify.check import CheckFailure, read_file
 
     try:
-        with open(path, "rb") as fh:
-            return fh.read()
-    except IsADirectoryError:
-        exc = CheckFailure("structure", f"{path}: is a directory, not a certificate file")
-    except FileNotFoundError:
-        exc = CheckFailure("structure", f"{path}: no such file")
-    except OSError as err:
-        exc = CheckFailure("structure", f"{path}: cannot read ({err.strerror or err})")
-    raise InputError(str(exc).split(": ", 1)[1])
+        return read_file(str(path))
+    except CheckFailure as exc:
+        raise InputError(str(exc).split(": ", 1)[1]) from None
 
 
 def _kernel(text: str | bytes, where: str, jobs: int) -> dict[str, Any]:
