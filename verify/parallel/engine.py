@@ -43,7 +43,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Generic, NoReturn, TypeVar
 
-from verify.errors import InputError, SolverError, VerifyError
+from verify.errors import InputError, SolverError, VerifyError, first_line
 
 __all__ = [
     "HOLE",
@@ -394,9 +394,9 @@ class DaskEngine(Engine):
         try:
             self._client = Client(self._address, timeout=self._timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
-            raise InputError(f"--scheduler {self._address}: cannot reach the Dask scheduler ({_first_line(exc)})") from exc
+            raise InputError(f"--scheduler {self._address}: cannot reach the Dask scheduler ({first_line(exc)})") from exc
         except ValueError as exc:
-            raise InputError(f"--scheduler {self._address}: not a scheduler address ({_first_line(exc)})") from exc
+            raise InputError(f"--scheduler {self._address}: not a scheduler address ({first_line(exc)})") from exc
         n = len(self._client.scheduler_info(n_workers=-1).get("workers", {}))
         self.workers = max(1, n)
         logger.info("connected to %s (%d workers)", self._address, n)
@@ -581,7 +581,7 @@ def _reraise(exc: BaseException) -> NoReturn:
     message as they are, anything else (a worker's own failure) as a one-line VerifyError."""
     if isinstance(exc, (VerifyError, ArithmeticError, ValueError, TypeError)):
         raise exc
-    raise VerifyError(f"parallel: a task failed on a worker: {_first_line(exc)}") from exc
+    raise VerifyError(f"parallel: a task failed on a worker: {first_line(exc)}") from exc
 
 
 def _run_one(task: Callable[[Any, Any], Any], context: Shared[Any], root: bytes) -> bytes:
@@ -610,11 +610,6 @@ def _probe(address: str, timeout: float) -> None:
             pass
     except OSError as exc:
         raise InputError(f"--scheduler {address}: cannot reach the Dask scheduler ({exc.strerror or exc})") from None
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
 
 
 def _quiet_dask() -> None:
