@@ -1,7 +1,8 @@
 """The certify defaults have one home, :mod:`verify.numeric.defaults`: the epsilon target ratio
-(``EPSILON_TARGET_RATIO``, re-exported by :mod:`verify.epsilon.certify`), the second pass's
-error-search box budget (``ERROR_SEARCH_MAX_BOXES``, by :mod:`verify.epsilon.search`) and the direct
-route's box budget (``DIRECT_MAX_BOXES``, by :mod:`verify.direct.fixed`). Every other default is the
+(``EPSILON_TARGET_RATIO``, re-exported by :mod:`verify.epsilon.certify`), the error search's
+box budget (``ERROR_SEARCH_MAX_BOXES``, by :mod:`verify.epsilon.search`), the second pass's budgets of
+work (``SECOND_PASS_ERROR_BOXES``, ``SECOND_PASS_ERROR_NODES``) and the direct route's box budget
+(``DIRECT_MAX_BOXES``, by :mod:`verify.direct.fixed`). Every other default is the
 same object, imported:
 the identity checks (``is``) fail on a second literal even of the same value, the source scan on a
 literal default or keyword anywhere in ``verify/``.
@@ -42,11 +43,13 @@ HOMES = {
     "EPSILON_TARGET_RATIO": ("numeric/defaults.py", 1.01),
     "ERROR_SEARCH_MAX_BOXES": ("numeric/defaults.py", 5000),
     "DIRECT_MAX_BOXES": ("numeric/defaults.py", 400_000),
+    "SECOND_PASS_ERROR_BOXES": ("numeric/defaults.py", 400),
+    "SECOND_PASS_ERROR_NODES": ("numeric/defaults.py", 4000),
 }
 #: keyword and parameter names that take one of these defaults
 KEYWORDS = {"target_ratio", "epsilon_target_ratio", "max_boxes"}
 #: a module-level name ending like one of these holds one of the defaults
-SUFFIXES = ("TARGET_RATIO", "SEARCH_BOXES", "SEARCH_MAX_BOXES", "DIRECT_MAX_BOXES")
+SUFFIXES = ("TARGET_RATIO", "SEARCH_BOXES", "SEARCH_MAX_BOXES", "DIRECT_MAX_BOXES", "PASS_ERROR_BOXES", "PASS_ERROR_NODES")
 
 
 def default(fn: Callable[..., Any], name: str) -> Any:
@@ -56,7 +59,10 @@ def default(fn: Callable[..., Any], name: str) -> Any:
 
 def test_the_homes_hold_the_values() -> None:
     """The one definitions (a change of value is deliberate: update HOMES with it)."""
-    for value, (_, expected) in zip((RATIO, SEARCH_BOXES, DIRECT_BOXES), HOMES.values()):
+    from verify.numeric import defaults
+
+    for name, (_, expected) in HOMES.items():
+        value = getattr(defaults, name)
         assert value == expected and type(value) is type(expected)
 
 
@@ -80,8 +86,41 @@ def test_old_names_are_re_exports() -> None:
     assert audit_run.EPSILON_TARGET_RATIO is RATIO and verify.audit.EPSILON_TARGET_RATIO is RATIO
     assert app.EPSILON_TARGET_RATIO is RATIO
     assert audit_claim.ERROR_SEARCH_MAX_BOXES is SEARCH_BOXES and verify.audit.ERROR_SEARCH_MAX_BOXES is SEARCH_BOXES
-    assert outcome.ERROR_SEARCH_BOXES is SEARCH_BOXES
     assert app.DIRECT_MAX_BOXES is DIRECT_BOXES and verify.direct.DIRECT_MAX_BOXES is DIRECT_BOXES
+
+
+def test_second_pass_stops_at_the_work_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The second pass's error search gets the budgets of work (boxes, MILP nodes) and the clock only
+    as a guard, so that the certificate does not depend on the machine's speed."""
+    from verify.numeric import defaults
+
+    seen: dict[str, Any] = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(model: Any, net: Any, claimed: Any, **kw: Any) -> Any:
+        seen.update(kw)
+        raise Stop
+
+    def inclusion(problem: Any, level: Any, **kw: Any) -> Any:
+        class R:
+            status = "verified"
+
+            def to_dict(self) -> dict[str, Any]:
+                return {"status": "verified"}
+        return R()
+
+    import verify.epsilon
+    import verify.level.inclusion
+
+    monkeypatch.setattr(verify.epsilon, "search_error_counterexample", fake)
+    monkeypatch.setattr(verify.level.inclusion, "search_inclusion_counterexample", inclusion)
+    with pytest.raises(Stop):
+        outcome.second_pass(None, None, None, 0.1, "1", time_limit=None, progress=None, timings={}, lines=[], into={})
+    assert seen["max_boxes"] is defaults.SECOND_PASS_ERROR_BOXES
+    assert seen["max_nodes"] is defaults.SECOND_PASS_ERROR_NODES
+    assert seen["time_limit"] is defaults.SECOND_PASS_ERROR_SECONDS
 
 
 def test_cli_certify_passes_the_constant(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:

@@ -305,6 +305,48 @@ def test_search_box_budget_is_inconclusive(quad: tuple[Any, ReluNetwork], result
     assert "budget" in s.reason
 
 
+def _same(a: ErrorSearchResult, b: ErrorSearchResult) -> bool:
+    """Two search results equal in everything but the seconds they took."""
+    da, db = a.to_dict(), b.to_dict()
+    da.pop("seconds", None)
+    db.pop("seconds", None)
+    return da == db
+
+
+def test_search_node_budget_is_work_not_time(quad: tuple[Any, ReluNetwork], result: EpsilonResult,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """A budget of MILP nodes ends the search the same way on every run (the second pass of
+    ``verify certify`` relies on it for byte-identical certificates); a budget the search stays
+    within changes nothing; each MILP is given what is left of it as HiGHS's node limit."""
+    import verify.encoding.extremes as extremes
+
+    model, net = quad
+    limits: list[tuple[int | None, int | None]] = []  # (node limit given, nodes used)
+    solve = extremes.network_extreme
+
+    def spy(*args: Any, **kw: Any) -> Any:
+        out = solve(*args, **kw)
+        limits.append((kw.get("node_limit"), out[0].nodes))
+        return out
+
+    monkeypatch.setattr(extremes, "network_extreme", spy)
+    claim = Fraction(result.epsilon)  # within 1 % of the witness: MILPs are needed
+    free = search_error_counterexample(model, net, claim, time_limit=120)
+    assert free.status == "verified" and free.milps >= 5, free.reason
+    roomy = search_error_counterexample(model, net, claim, time_limit=120, max_nodes=100_000)
+    assert _same(free, roomy)
+    cut = [search_error_counterexample(model, net, claim, time_limit=120, max_nodes=3) for _ in range(2)]
+    assert cut[0].status == "inconclusive" and "node budget 3 reached" in cut[0].reason, cut[0].reason
+    assert 1 <= cut[0].milps <= 3 and cut[0].boxes < free.boxes
+    assert _same(cut[0], cut[1])
+    mine = limits[-cut[1].milps:]  # the second cut run's solves
+    assert mine[0][0] == 3
+    for (lim, used), (nxt, _) in zip(mine, mine[1:]):
+        assert lim is not None and nxt == lim - max(1, used or 0)
+    with pytest.raises(InputError, match="max_nodes"):
+        search_error_counterexample(model, net, claim, max_nodes=0)
+
+
 @settings(max_examples=30)
 @given(net=networks(min_inputs=2, max_inputs=3, max_depth=2, max_width=4), data=st.data())
 def test_tilted_network_is_n_minus_affine(net: ReluNetwork, data: st.DataObject) -> None:

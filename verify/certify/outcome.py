@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from verify.certify.certificate import LEVEL_BACKOFF
 from verify.errors import InputError, Verdict
-from verify.numeric.defaults import ERROR_SEARCH_MAX_BOXES
+from verify.numeric.defaults import SECOND_PASS_ERROR_BOXES, SECOND_PASS_ERROR_NODES, SECOND_PASS_ERROR_SECONDS
 from verify.parallel import DaskEngine, Engine
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BACKOFFS", "ERROR_SEARCH_BOXES", "check_network_inputs", "second_pass", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
+__all__ = ["BACKOFFS", "check_network_inputs", "second_pass", "epsilon_progress", "kernel_progress", "LEVEL_AGREEMENT_RTOL", "CertifyOutcome", "StageLines", "check_trained_for", "kernel_check_verified",
            "kernel_decides", "kernel_jobs"]
 
 #: Relative disagreement between the two level methods above which the run is inconclusive.
@@ -239,11 +239,6 @@ def kernel_decides(cert: dict[str, Any], status: Verdict, reason: str | None,
     return kernel_check_verified(cert, status, reason, drop_witness, jobs, progress)
 
 
-#: Box budget of the second pass's MILP error search (named here for its progress bar): the search's
-#: default, :data:`verify.numeric.defaults.ERROR_SEARCH_MAX_BOXES`, not a second definition.
-ERROR_SEARCH_BOXES = ERROR_SEARCH_MAX_BOXES
-
-
 def epsilon_progress(progress: Callable[[str, float], None], stage: str,
                       target_ratio: float) -> Callable[[int, float, float], None]:
     """The error-bound tree's ``(leaves, upper, lower)`` callback as ``progress(stage, fraction)``,
@@ -265,9 +260,13 @@ def second_pass(problem: Any, model: Any, net: Any, epsilon: float, level: str, 
     """The second pass for one constraint: the MILP inclusion search at the certified level, then
     the MILP error search against the certified epsilon (opinions; the proof is the kernel's).
 
-    Both run in this process: the error search stops at a time limit, and run beside the inclusion
-    proof's pieces on a worker it reached that limit where an in-process run did not (measured: 15 s
-    in process, capped at 20 s on a loaded worker), which changed the certificate.
+    Both run in this process. The error search stops at a budget of work (boxes and MILP nodes:
+    :data:`~verify.numeric.defaults.SECOND_PASS_ERROR_BOXES`,
+    :data:`~verify.numeric.defaults.SECOND_PASS_ERROR_NODES`), so that what the certificate records
+    of it is the same on any machine; it used to stop at 20 s, and run beside the inclusion proof's
+    pieces on a worker it reached that cap where an in-process run did not (15 s), which changed
+    the certificate. The clock remains a guard (:data:`~verify.numeric.defaults.SECOND_PASS_ERROR_SECONDS`,
+    or this constraint's share of ``--time-limit``).
 
     Parameters
     ----------
@@ -283,7 +282,7 @@ def second_pass(problem: Any, model: Any, net: Any, epsilon: float, level: str, 
         The certified level's exact decimal.
     time_limit : float, optional
         This constraint's share of the run's time limit (None: the inclusion search has none, the
-        error search stops at 20 s).
+        error search's guard is :data:`~verify.numeric.defaults.SECOND_PASS_ERROR_SECONDS`).
     progress : callable(str, float) -> None, optional
         The pipeline's ``progress(stage, fraction)``.
     timings, lines, into
@@ -314,9 +313,11 @@ def second_pass(problem: Any, model: Any, net: Any, epsilon: float, level: str, 
     lines.append(f"{say}second pass (inclusion MILP search at the certified level): {search.status}")
     stage = f"second pass (error search{tag})"
     t = time.perf_counter()
-    es = search_error_counterexample(model, net, epsilon, time_limit=20.0 if time_limit is None else time_limit,
-                                     max_boxes=ERROR_SEARCH_BOXES, progress=None if progress is None else (
-                                         lambda b, top, best: progress(stage, b / ERROR_SEARCH_BOXES)))
+    es = search_error_counterexample(model, net, epsilon,
+                                     time_limit=SECOND_PASS_ERROR_SECONDS if time_limit is None else time_limit,
+                                     max_boxes=SECOND_PASS_ERROR_BOXES, max_nodes=SECOND_PASS_ERROR_NODES,
+                                     progress=None if progress is None else (
+                                         lambda b, top, best: progress(stage, b / SECOND_PASS_ERROR_BOXES)))
     timings[f"second_pass_epsilon{key}"] = time.perf_counter() - t
     if progress is not None and es.status != "inconclusive":
         progress(stage, 1.0)

@@ -293,6 +293,7 @@ def search_error_counterexample(
     upper: Sequence[ExactNumber] | None = None,
     time_limit: float = 60.0,
     max_boxes: int = ERROR_SEARCH_MAX_BOXES,
+    max_nodes: int | None = None,
     presample: bool = True,
     seed: int = 0,
     progress: Progress | None = None,
@@ -320,6 +321,12 @@ def search_error_counterexample(
         Seconds in all. Running out gives ``'inconclusive'``.
     max_boxes
         Budget of boxes examined (default :data:`~verify.epsilon.search.ERROR_SEARCH_MAX_BOXES`).
+    max_nodes
+        Budget of MILP branch-and-bound nodes in all (HiGHS's node count; ``None``: none). Each
+        MILP may use what is left (``mip_max_nodes``); the search stops, ``'inconclusive'``, once
+        a MILP ends at that limit or nothing is left. With ``max_boxes`` it is a budget of work
+        that does not depend on the machine's speed: a search that ends within both budgets and
+        ``time_limit`` gives the same result on any machine, where one cut by the clock does not.
     presample
         First try sampled points with local ascent (cheap refutations).
     seed
@@ -331,7 +338,7 @@ def search_error_counterexample(
         largest proven box bound once none is: the search verifies when it ends <= ``claimed``;
         ``inf`` while an open box has no finite bound) and ``best`` the largest rigorous error
         found so far (0 if none). The search stops at the first of: every box closed, a
-        refutation, ``max_boxes`` boxes or ``time_limit`` seconds, so ``boxes / max_boxes`` is the
+        refutation, ``max_boxes`` boxes, ``max_nodes`` MILP nodes or ``time_limit`` seconds, so ``boxes / max_boxes`` is the
         fraction of the box budget used, an honest upper-bounded measure for a bar. Nothing it
         does changes the result.
     margin_abs, margin_rel
@@ -365,6 +372,8 @@ def search_error_counterexample(
         raise InputError(f"claimed: expected a number >= 0, found {claimed!r}")
     check_positive("time_limit", time_limit)
     check_positive("max_boxes", max_boxes, integer=True)
+    if max_nodes is not None:
+        check_positive("max_nodes", max_nodes, integer=True)
     check_margin("margin_abs", margin_abs)
     check_margin("margin_rel", margin_rel)
     check_margin("candidate_slack", candidate_slack)
@@ -375,7 +384,7 @@ def search_error_counterexample(
     ev = BoxEvaluator(model, net)
     est = AffineEstimator(model)
     wit = Witness(model, net, ev, lo, hi)
-    counts = {"milps": 0, "lps": 0}
+    counts = {"milps": 0, "lps": 0, "nodes": 0}
     d = ev.d
     corners = (np.arange(2**d)[:, None] >> np.arange(d)[None, :] & 1).astype(float) if d <= 10 else np.zeros((0, d))
 
@@ -385,8 +394,8 @@ def search_error_counterexample(
     def result(status: SearchStatus, upper_: float | None, boxes: int, reason: str) -> ErrorSearchResult:
         pt = wit.point if wit.value > 0 else None
         err = float_down(wit.value) if wit.value > 0 else None
-        logger.info("error search (claim %s): %s, %s (%d MILPs, %d LP bounds)", claimed_str, status, reason,
-                    counts["milps"], counts["lps"])
+        logger.info("error search (claim %s): %s, %s (%d MILPs, %d nodes, %d LP bounds)", claimed_str, status, reason,
+                    counts["milps"], counts["nodes"], counts["lps"])
         return ErrorSearchResult(status, pt, err, claimed_str, upper_, boxes, counts["milps"], elapsed(), reason)
 
     def refuted() -> bool:
@@ -435,6 +444,7 @@ def search_error_counterexample(
         ellP = c0 + (P - m) @ a
         box_ub = -math.inf
         closed = True
+        out_of_nodes = False
         cand: list[np.ndarray] = []
         for sign, rho in ((1.0, rho_m), (-1.0, rho_p)):
             shift = sign * (am - c0)
@@ -458,7 +468,11 @@ def search_error_counterexample(
                     if rem <= 0:
                         return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached")
                 else:
-                    ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3))
+                    nodes_left = None if max_nodes is None else max_nodes - counts["nodes"]
+                    if nodes_left is not None and nodes_left <= 0:
+                        return result("inconclusive", None, boxes, f"MILP node budget {max_nodes} reached with {len(heap) + 1} open boxes")
+                    ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3), node_limit=nodes_left)
+                    counts["nodes"] += max(1, ext.nodes or 0)
             except SolverError as exc:  # a solver failure is not a verdict
                 logger.warning("MILP failed on a box: %s", exc)
                 closed = False
@@ -470,6 +484,8 @@ def search_error_counterexample(
             counts["milps"] += 1
             if ext.point is not None:
                 cand.append(np.asarray(ext.point, dtype=float))
+            if ext.status == "node_limit" and max_nodes is not None and counts["nodes"] >= max_nodes:
+                out_of_nodes = True
             if ext.status != "optimal" or ext.bound is None:
                 closed = False
                 unresolved += 1
@@ -485,6 +501,8 @@ def search_error_counterexample(
                 wit.offer(x)
         if refuted():
             return result("refuted", None, boxes, f"MILP candidate re-evaluates to error {float(wit.value):.9g} > {claimed_str}")
+        if out_of_nodes:
+            return result("inconclusive", None, boxes, f"MILP node budget {max_nodes} reached with {len(heap) + 1} open boxes")
         if closed:
             proven_upper = max(proven_upper, box_ub)
         else:
