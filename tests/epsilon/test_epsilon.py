@@ -305,6 +305,29 @@ def test_search_box_budget_is_inconclusive(quad: tuple[Any, ReluNetwork], result
     assert "budget" in s.reason
 
 
+def test_refinement_has_no_clock_by_default(quad: tuple[Any, ReluNetwork], result: EpsilonResult,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without ``time_limit`` the refinement stops at its target or its leaf budget only, so the
+    tree is the same however slow the machine: here a clock that jumps 1,000 s at every reading."""
+    import time as time_module
+
+    real = time_module.perf_counter
+    jumps = [0.0]
+
+    def slow() -> float:
+        jumps[0] += 1000.0
+        return real() + jumps[0]
+
+    model, net = quad
+    monkeypatch.setattr(time_module, "perf_counter", slow)
+    again = certify_epsilon(model, net)
+    cut = certify_epsilon(model, net, time_limit=10.0)
+    monkeypatch.undo()
+    assert jumps[0] > 0
+    assert again.tree == result.tree and again.epsilon == result.epsilon and again.status == "target_met"
+    assert cut.status == "budget_exhausted" and cut.leaves < result.leaves  # the clock, when asked for, stops it
+
+
 def _same(a: ErrorSearchResult, b: ErrorSearchResult) -> bool:
     """Two search results equal in everything but the seconds they took."""
     da, db = a.to_dict(), b.to_dict()

@@ -30,6 +30,9 @@ logger = logging.getLogger(__name__)
 #: regions before the audit warns (both are exact up to floating point). A warning never changes
 #: a verdict.
 RANGE_AGREEMENT_RTOL = 1e-7
+#: Seconds of the audit's error-bound refinement (the audit reports within a time budget; a
+#: refinement stopped by it leaves a valid, looser bound and says so).
+AUDIT_EPSILON_SECONDS = 120.0
 # EPSILON_TARGET_RATIO (imported above, re-exported): the target ratio of the audit's epsilon
 # refinement, :func:`verify.epsilon.certify_epsilon`'s default, so that the progress measure stops
 # where the refinement does. Defined once, in :mod:`verify.numeric.defaults`.
@@ -130,7 +133,7 @@ def audit_network(network_path: str | Path, model_arg: str | Path, *, config: st
             warnings.append(f"output range: the MILP {what} {mine:.12g} and the vertex {what} {ref:.12g} disagree")
     t = time.perf_counter()
     measure = RatioProgress(EPSILON_TARGET_RATIO)
-    eps = certify_epsilon(model, net, target_ratio=EPSILON_TARGET_RATIO, engine=engine,
+    eps = certify_epsilon(model, net, target_ratio=EPSILON_TARGET_RATIO, time_limit=AUDIT_EPSILON_SECONDS, engine=engine,
                           progress=None if progress is None else (lambda n, up, low: progress("epsilon", measure(n, up, low))))
     timings["epsilon"] = time.perf_counter() - t
     claim = None

@@ -315,7 +315,7 @@ def certify_epsilon(
     upper: Sequence[ExactNumber] | None = None,
     target_ratio: float = EPSILON_TARGET_RATIO,
     max_leaves: int = 60000,
-    time_limit: float = 120.0,
+    time_limit: float | None = None,
     seed: int = 0,
     progress: Progress | None = None,
     margin: float = EPSILON_MARGIN,
@@ -344,7 +344,11 @@ def certify_epsilon(
     max_leaves
         Budget of leaves of the tree.
     time_limit
-        Seconds for the refinement (the final rigorous pass over the leaves is not cut short).
+        Seconds for the refinement (the final rigorous pass over the leaves is not cut short);
+        ``None`` (default): none, the refinement stops at ``target_ratio`` or ``max_leaves``, so
+        that the tree is the same on any machine. A refinement the clock stops depends on the
+        machine's speed (the tree, epsilon, the certificate). Until 2026-12-20 the default was
+        120 s.
     seed
         Seed of the witness sampling.
     progress
@@ -392,7 +396,8 @@ def certify_epsilon(
     if not (isinstance(target_ratio, (int, float)) and not isinstance(target_ratio, bool) and target_ratio > 1 and math.isfinite(target_ratio)):
         raise InputError(f"target_ratio: expected a finite number > 1, found {target_ratio!r}")
     check_positive("max_leaves", max_leaves, integer=True)
-    check_positive("time_limit", time_limit)
+    if time_limit is not None:
+        check_positive("time_limit", time_limit)
     check_margin("margin", margin)
     check_positive("digits", digits, integer=True)
     check_margin("witness_backoff", witness_backoff)
@@ -465,7 +470,7 @@ def certify_epsilon(
             progress(n_leaves, top, wit.value_f)
         if bound.size == 0:
             break
-        if time.perf_counter() - t0 > time_limit or n_leaves >= max_leaves:
+        if (time_limit is not None and time.perf_counter() - t0 > time_limit) or n_leaves >= max_leaves:
             budget_hit = True
             break
         # split the worst boxes first, within the leaf budget
