@@ -186,6 +186,43 @@ def test_piece_bound_lp_path_matches_vertices(monkeypatch: pytest.MonkeyPatch) -
         assert by_lp == pytest.approx(by_vertices, rel=1e-6, abs=1e-9)
 
 
+def test_batched_multipliers_give_the_dual_optimum() -> None:
+    """The pieces of a leaf solved together (:func:`_group_bounds`: the rows of each piece are the
+    same up to the signs of whole rows, one set of inverted vertex systems, kept across calls) give
+    the dual value of :func:`piece_bound` one by one, with valid multipliers (y >= 0, and the value
+    is the weak-duality bound they give); columns of other rows or without a vertex fall back.
+    Fails if the sign of a row is dropped, or the vertex selection ignores feasibility."""
+    from itertools import product
+
+    from verify.epsilon.taylor import VertexCache, _group_bounds
+
+    rng = np.random.default_rng(11)
+    cache = VertexCache()
+    for trial in range(40):
+        d = int(rng.integers(2, 6))
+        k = int(rng.integers(1, 5))
+        a = rng.normal(size=(k, d))
+        f = rng.uniform(-0.3, 0.3, size=k)
+        r = rng.uniform(0.1, 1.0, size=d)
+        cols = []
+        for signs in list(product((1.0, -1.0), repeat=k))[: 6]:  # pieces: each split row with its sign
+            rows = [(s * a[i], -s * float(f[i])) for i, s in enumerate(signs)]
+            c = rng.normal(size=d)
+            for sg in (1.0, -1.0):
+                cols.append((sg * 0.2, sg * c, rows))
+        if trial % 5 == 0:  # a column with other rows: its own path
+            cols.append((0.1, rng.normal(size=d), [(rng.normal(size=d), 0.2) for _ in range(k)]))
+        got = _group_bounds(cols, r, cache)
+        for (c0, c, rows), (val, y) in zip(cols, got):
+            want, _ = piece_bound(c0, c, rows, r)
+            assert all(v >= 0 for v in y) and len(y) == len(rows)
+            A = np.array([aa for aa, _ in rows])
+            b = np.array([bb for _, bb in rows])
+            ya = np.array(y, dtype=float)
+            assert val == pytest.approx(c0 + float(ya @ b) + float(np.abs(c - ya @ A) @ r), rel=1e-12, abs=1e-12)
+            assert val == pytest.approx(want, rel=1e-5, abs=1e-8)
+
+
 def test_piece_bound_is_the_lp_optimum() -> None:
     """The multipliers of one, two and three split rows give the LP optimum (against the best of
     dense samples of the box cut by the rows)."""

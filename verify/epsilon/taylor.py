@@ -56,6 +56,10 @@ MAX_PIECES = 64
 #: Largest number of candidate vertices of the dual (``C(d + k, k)`` for ``k`` split rows in ``d``
 #: inputs) enumerated; beyond it the dual is an LP.
 MAX_VERTICES = 2000
+#: Pieces whose multipliers are computed together (a piece above the caller's limit ends a proposal
+#: after its chunk), and vertex systems kept across leaves.
+_CHUNK = 8
+_CACHED_SYSTEMS = 256
 #: Significant digits of a published multiplier (any ``y >= 0`` is valid: fewer digits cost
 #: tightness only, about 1e-6 of a piece's bound at 6, and keep certificates small).
 MULTIPLIER_DIGITS = 6
@@ -164,6 +168,7 @@ class VertexCache:
 
     def __init__(self) -> None:
         self.systems: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
+        self.inverses: dict[bytes, np.ndarray] = {}
         self.last: tuple[bytes, bytes, np.ndarray] | None = None
 
     @staticmethod
@@ -187,6 +192,22 @@ class VertexCache:
             ok = np.abs(np.linalg.det(M)) > 1e-12
             self.systems[key] = (M[ok], idx[ok]) if ok.any() else None
         return self.systems[key]
+
+    def inverse(self, A0: np.ndarray, key: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+        """The inverses of the non-singular vertex systems of ``A0`` and their subsets (as
+        :meth:`system`), or None; kept for the next leaf with the same rows."""
+        sysm = self.system(A0, key)
+        if sysm is None:
+            return None
+        if key not in self.inverses:
+            self.inverses[key] = np.linalg.inv(sysm[0])
+        return self.inverses[key], sysm[1]
+
+    def trim(self, most: int) -> None:
+        """Forget the oldest systems beyond ``most`` (a cache kept across leaves)."""
+        for store in (self.systems, self.inverses):
+            while len(store) > most:
+                store.pop(next(iter(store)))
 
 
 def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray,
@@ -221,6 +242,58 @@ def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray,
     return Y[int(np.argmin(vals))]
 
 
+def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, float]]]], r: np.ndarray,
+                  cache: VertexCache) -> list[tuple[float, list[float]]]:
+    """:func:`piece_bound` for many objectives ``(c0, c, rows)`` at once (the pieces and signs of one
+    leaf): the columns whose rows are, up to the signs of whole rows, the same ``A0`` share the
+    inverses of the vertex systems (:meth:`VertexCache.inverse`; in a one-hidden-layer network the
+    rows are the first layer's weights, so one set serves every leaf that splits the same neurons);
+    the others, and a column without a vertex, go through :func:`piece_bound` one by one. Each
+    column's multipliers are its best vertex's (rounded as :func:`piece_bound` rounds them): any
+    ``y >= 0`` is valid, and the kernel evaluates the bound they give."""
+    out: list[tuple[float, list[float]] | None] = [None] * len(cols)
+    groups: dict[bytes, list[int]] = {}
+    norm: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}  # col -> (S, A0, A, b)
+    d = r.size
+    for q, (_, c, rows) in enumerate(cols):
+        k = len(rows)
+        if k < 2 or comb(d + k, k) > MAX_VERTICES:
+            continue
+        A = np.array([a for a, _ in rows])
+        b = np.array([bb for _, bb in rows])
+        S, A0 = VertexCache.normalise(A)
+        key = A0.shape[0].to_bytes(2, "little") + A0.tobytes()
+        groups.setdefault(key, []).append(q)
+        norm[q] = (S, A0, A, b)
+    for key, qs in groups.items():
+        A0 = norm[qs[0]][1]
+        k = A0.shape[0]
+        inv = cache.inverse(A0, key)
+        if inv is None:
+            continue
+        Minv, iok = inv
+        C = np.array([cols[q][1] for q in qs])  # (m, d)
+        H = np.hstack([C, np.zeros((len(qs), k))])  # (m, d + k)
+        Sm = np.array([norm[q][0] for q in qs])  # (m, k)
+        Y = np.matmul(Minv[None], H[:, iok][..., None])[..., 0] * Sm[:, None, :]  # (m, n, k)
+        feas = np.all(Y >= -1e-12, axis=2)  # (m, n)
+        Y = np.maximum(Y, 0.0)
+        Am = np.array([norm[q][2] for q in qs])  # (m, k, d)
+        bm = np.array([norm[q][3] for q in qs])  # (m, k)
+        vals = np.matmul(Y, bm[..., None])[..., 0] + np.abs(C[:, None, :] - np.matmul(Y, Am)) @ r  # (m, n)
+        vals = np.where(feas, vals, np.inf)
+        best = np.argmin(vals, axis=1)
+        for j, q in enumerate(qs):
+            if not np.isfinite(vals[j, best[j]]):
+                continue  # no vertex: piece_bound's own fallback
+            c0, c, _ = cols[q]
+            _, _, A, b = norm[q]
+            y = [_short(float(v)) for v in Y[j, best[j]]]
+            ya = np.array(y)
+            out[q] = (c0 + float(ya @ b) + float(np.abs(c - ya @ A) @ r), y)
+    return [o if o is not None else piece_bound(c0, c, rows, r, cache) for o, (c0, c, rows) in zip(out, cols)]
+
+
 class TaylorLeaves:
     """Proposes second-order leaves for boxes and has the kernel evaluate them.
 
@@ -247,6 +320,7 @@ class TaylorLeaves:
         self.max_pieces = max_pieces
         self.W = ev.W
         self.b = ev.b
+        self.cache = VertexCache()  # across leaves: the same split neurons, the same vertex systems
 
     # -- floats ----------------------------------------------------------------------------------
     def estimate(self, lo: np.ndarray, hi: np.ndarray, grad_rad: np.ndarray,
@@ -292,15 +366,15 @@ class TaylorLeaves:
         the target's value ``t0`` and gradient ``g0`` at ``m`` and the remainder ``rho``.
 
         The phase tree is built first (no LP); beyond :attr:`max_pieces` pieces nothing is
-        proposed. Then each piece's multipliers; once a piece's bound exceeds ``limit`` the rest
-        is not computed.
+        proposed. Then the pieces' multipliers, a few pieces at a time (:func:`_group_bounds`);
+        once a piece's bound exceeds ``limit`` the rest is not computed.
 
         Returns
         -------
         tuple
             ``(bound, leaf)``: the float bound and the ``{"taylor": [...]}`` leaf; ``(inf, None)``
-            beyond :attr:`max_pieces` pieces; ``(b, None)`` with ``b > limit`` the first piece
-            bound found above ``limit``.
+            beyond :attr:`max_pieces` pieces; ``(b, None)`` with ``b > limit`` the largest piece
+            bound computed before the work ended.
         """
         W, b = self.W, self.b
         last = len(W) - 1
@@ -343,16 +417,19 @@ class TaylorLeaves:
         F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
         if not walk(0, F0, [], {}):
             return float("inf"), None
+        cache = self.cache
         worst = -np.inf
-        cache = VertexCache()
-        for pos, rows, nf in pieces:
-            leaf = nodes[pos]
-            for s, key in ((1.0, "y+"), (-1.0, "y-")):
-                val, y = piece_bound(s * (t0 - float(nf[0])), s * (g0 - nf[1:]), rows, r, cache)
+        for start in range(0, len(pieces), _CHUNK):  # in chunks: a piece above ``limit`` ends the work
+            part = pieces[start:start + _CHUNK]
+            cols = [(s * (t0 - float(nf[0])), s * (g0 - nf[1:]), rows) for _, rows, nf in part for s in (1.0, -1.0)]
+            for q, (val, y) in enumerate(_group_bounds(cols, r, cache)):
+                nodes[part[q // 2][0]]["y+" if q % 2 == 0 else "y-"] = y
                 worst = max(worst, val + rho)
-                leaf[key] = y
             if worst > limit:
-                return float(worst), None
+                break
+        cache.trim(_CACHED_SYSTEMS)
+        if worst > limit:
+            return float(worst), None
         return float(worst), {"taylor": nodes}
 
     # -- rigorous --------------------------------------------------------------------------------
