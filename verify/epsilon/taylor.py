@@ -60,6 +60,9 @@ MAX_VERTICES = 2000
 #: after its chunk), and vertex systems kept across leaves.
 _CHUNK = 8
 _CACHED_SYSTEMS = 256
+#: Multipliers at most this are written as 0 (they are the rounding noise of a zero, which would
+#: otherwise depend on the order of floating-point operations, hence on the BLAS build).
+_NOISE = 1e-12
 #: Significant digits of a published multiplier (any ``y >= 0`` is valid: fewer digits cost
 #: tightness only, about 1e-6 of a piece's bound at 6, and keep certificates small).
 MULTIPLIER_DIGITS = 6
@@ -277,7 +280,7 @@ def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, flo
         Sm = np.array([norm[q][0] for q in qs])  # (m, k)
         Y = np.matmul(Minv[None], H[:, iok][..., None])[..., 0] * Sm[:, None, :]  # (m, n, k)
         feas = np.all(Y >= -1e-12, axis=2)  # (m, n)
-        Y = np.maximum(Y, 0.0)
+        Y = np.where(Y > _NOISE, Y, 0.0)  # rounding noise of a zero multiplier is 0
         Am = np.array([norm[q][2] for q in qs])  # (m, k, d)
         bm = np.array([norm[q][3] for q in qs])  # (m, k)
         vals = np.matmul(Y, bm[..., None])[..., 0] + np.abs(C[:, None, :] - np.matmul(Y, Am)) @ r  # (m, n)
