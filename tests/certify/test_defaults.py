@@ -45,11 +45,14 @@ HOMES = {
     "DIRECT_MAX_BOXES": ("numeric/defaults.py", 400_000),
     "SECOND_PASS_ERROR_BOXES": ("numeric/defaults.py", 400),
     "SECOND_PASS_ERROR_NODES": ("numeric/defaults.py", 4000),
+    "SECOND_PASS_ERROR_SECONDS": ("numeric/defaults.py", 300.0),
+    "AUDIT_EPSILON_SECONDS": ("numeric/defaults.py", 120.0),
 }
 #: keyword and parameter names that take one of these defaults
-KEYWORDS = {"target_ratio", "epsilon_target_ratio", "max_boxes"}
+KEYWORDS = {"target_ratio", "epsilon_target_ratio", "max_boxes"}  # (max_nodes also names the inclusion proof's own budget)
 #: a module-level name ending like one of these holds one of the defaults
-SUFFIXES = ("TARGET_RATIO", "SEARCH_BOXES", "SEARCH_MAX_BOXES", "DIRECT_MAX_BOXES", "PASS_ERROR_BOXES", "PASS_ERROR_NODES")
+SUFFIXES = ("TARGET_RATIO", "SEARCH_BOXES", "SEARCH_MAX_BOXES", "DIRECT_MAX_BOXES", "PASS_ERROR_BOXES", "PASS_ERROR_NODES",
+            "PASS_ERROR_SECONDS", "EPSILON_SECONDS")
 
 
 def default(fn: Callable[..., Any], name: str) -> Any:
@@ -228,9 +231,12 @@ def test_the_scan_finds_literals(tmp_path: Path) -> None:
         "ERROR_SEARCH_MAX_BOXES = 5000\n"
         "DIRECT_MAX_BOXES = 400000\n"
         "OK = 1.01\n"
-        "def h(target_ratio=RATIO, max_boxes=None): pass\n", encoding="utf-8")
+        "def h(target_ratio=RATIO, max_boxes=None): pass\n"
+        "SECOND_PASS_ERROR_NODES = 4000\n"
+        "AUDIT_EPSILON_SECONDS = 120.0\n", encoding="utf-8")
     hits = list(_literal_defaults(fake / "cli" / "x.py", fake))
-    assert len(hits) == 7, hits
+    assert len(hits) == 9, hits
+    assert any("SECOND_PASS_ERROR_NODES" in h for h in hits) and any("AUDIT_EPSILON_SECONDS" in h for h in hits)
     assert any("ERROR_SEARCH_MAX_BOXES" in h for h in hits) and any("DIRECT_MAX_BOXES" in h for h in hits)
     assert any("EPSILON_TARGET_RATIO" in h for h in hits) and any("ERROR_SEARCH_BOXES" in h for h in hits)
     assert any("epsilon_target_ratio = 1.02" in h for h in hits) and any("max_boxes = 7" in h for h in hits)

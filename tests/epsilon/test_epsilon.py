@@ -370,6 +370,46 @@ def test_search_node_budget_is_work_not_time(quad: tuple[Any, ReluNetwork], resu
         search_error_counterexample(model, net, claim, max_nodes=0)
 
 
+def test_candidates_are_judged_when_the_node_budget_ends_the_search(quad: tuple[Any, ReluNetwork], result: EpsilonResult,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A MILP's point is re-evaluated (offered as a witness, which reports a refutation) even when
+    that MILP ends at the node budget: the search must not return before judging it. Relaxation
+    bounds are made useless here so that boxes go to the (fake) MILP, which returns a point near
+    the known worst one and uses every node."""
+    import dataclasses
+
+    import verify.bounds
+    import verify.encoding.extremes as extremes
+    from verify.encoding.extremes import ExtremeResult
+    from verify.epsilon.witness import Witness
+
+    model, net = quad
+    bad = np.asarray(result.witness, dtype=float) * (1 - 2**-9)  # near the worst point, on no box's corner
+    assert point_error(model, net, list(bad))[0] > Fraction(result.epsilon) * Fraction(96, 100)
+    calls: list[int] = []
+    offered: list[np.ndarray] = []
+    for name in ("interval_bounds", "lp_tightened_bounds"):
+        real = getattr(verify.bounds, name)
+        monkeypatch.setattr(verify.bounds, name, lambda *a, _r=real, **k: dataclasses.replace(_r(*a, **k), output_upper=1e9))
+
+    def fake(tnet: Any, bounds: Any, **kw: Any) -> Any:
+        calls.append(kw["node_limit"])
+        return ExtremeResult("max", "node_limit", 1e9, 1e9, bad, 1e9, 0.0, kw["node_limit"], 0), 0
+
+    offer = Witness.offer
+
+    def spy(self: Any, x: Any) -> Any:
+        offered.append(np.asarray(x, dtype=float))
+        return offer(self, x)
+
+    monkeypatch.setattr(extremes, "network_extreme", fake)
+    monkeypatch.setattr(Witness, "offer", spy)
+    s = search_error_counterexample(model, net, Fraction(result.epsilon), presample=False, max_nodes=5, time_limit=120)
+    assert calls == [5]  # one MILP took the whole budget
+    assert s.status == "inconclusive" and "node budget 5 reached" in s.reason, s.reason
+    assert any(np.array_equal(x, bad) for x in offered)  # its point was judged before the return
+
+
 @settings(max_examples=30)
 @given(net=networks(min_inputs=2, max_inputs=3, max_depth=2, max_width=4), data=st.data())
 def test_tilted_network_is_n_minus_affine(net: ReluNetwork, data: st.DataObject) -> None:

@@ -20,7 +20,7 @@ from verify.audit.level import level_for_gain
 from verify.audit.loading import load_audited_network
 from verify.audit.result import AuditResult
 from verify.errors import InputError
-from verify.numeric.defaults import EPSILON_TARGET_RATIO
+from verify.numeric.defaults import AUDIT_EPSILON_SECONDS, EPSILON_TARGET_RATIO
 from verify.numeric.exact import exact_str
 from verify.parallel import Engine
 
@@ -30,9 +30,6 @@ logger = logging.getLogger(__name__)
 #: regions before the audit warns (both are exact up to floating point). A warning never changes
 #: a verdict.
 RANGE_AGREEMENT_RTOL = 1e-7
-#: Seconds of the audit's error-bound refinement (the audit reports within a time budget; a
-#: refinement stopped by it leaves a valid, looser bound and says so).
-AUDIT_EPSILON_SECONDS = 120.0
 # EPSILON_TARGET_RATIO (imported above, re-exported): the target ratio of the audit's epsilon
 # refinement, :func:`verify.epsilon.certify_epsilon`'s default, so that the progress measure stops
 # where the refinement does. Defined once, in :mod:`verify.numeric.defaults`.

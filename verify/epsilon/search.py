@@ -418,6 +418,7 @@ def search_error_counterexample(
     proven_upper = -math.inf
     boxes = 0
     unresolved = 0
+    timed_out = 0
     while heap:
         if elapsed() > time_limit:
             return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached with {len(heap)} open boxes")
@@ -444,7 +445,7 @@ def search_error_counterexample(
         ellP = c0 + (P - m) @ a
         box_ub = -math.inf
         closed = True
-        out_of_nodes = False
+        stop: str | None = None  # the search's budget or clock ran out on this box
         cand: list[np.ndarray] = []
         for sign, rho in ((1.0, rho_m), (-1.0, rho_p)):
             shift = sign * (am - c0)
@@ -466,18 +467,23 @@ def search_error_counterexample(
                         break
                     rem = time_limit - elapsed()
                     if rem <= 0:
-                        return result("inconclusive", None, boxes, f"time limit {time_limit:g}s reached")
+                        stop = f"time limit {time_limit:g}s reached"
+                        break
                 else:
                     nodes_left = None if max_nodes is None else max_nodes - counts["nodes"]
                     if nodes_left is not None and nodes_left <= 0:
-                        return result("inconclusive", None, boxes, f"MILP node budget {max_nodes} reached with {len(heap) + 1} open boxes")
-                    ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3), node_limit=nodes_left)
-                    counts["nodes"] += max(1, ext.nodes or 0)
+                        stop = f"MILP node budget {max_nodes} reached"
+                    else:
+                        ext, _ = network_extreme(tnet, bnds, sense="max", time_limit=max(rem, 1e-3), node_limit=nodes_left)
+                        counts["nodes"] += max(1, ext.nodes or 0)
             except SolverError as exc:  # a solver failure is not a verdict
                 logger.warning("MILP failed on a box: %s", exc)
                 closed = False
                 unresolved += 1
                 continue
+            if stop is not None:  # out of time or nodes: this box stays open, its candidates are still judged
+                closed = False
+                break
             if ub <= c_f:  # closed by a relaxation bound
                 box_ub = max(box_ub, ub)
                 continue
@@ -485,10 +491,11 @@ def search_error_counterexample(
             if ext.point is not None:
                 cand.append(np.asarray(ext.point, dtype=float))
             if ext.status == "node_limit" and max_nodes is not None and counts["nodes"] >= max_nodes:
-                out_of_nodes = True
+                stop = f"MILP node budget {max_nodes} reached"
             if ext.status != "optimal" or ext.bound is None:
                 closed = False
                 unresolved += 1
+                timed_out += ext.status == "time_limit"
                 box_ub = max(box_ub, math.inf)
                 continue
             top = ext.bound if ext.point_value is None else max(ext.bound, ext.point_value)
@@ -501,8 +508,12 @@ def search_error_counterexample(
                 wit.offer(x)
         if refuted():
             return result("refuted", None, boxes, f"MILP candidate re-evaluates to error {float(wit.value):.9g} > {claimed_str}")
-        if out_of_nodes:
-            return result("inconclusive", None, boxes, f"MILP node budget {max_nodes} reached with {len(heap) + 1} open boxes")
+        if stop is not None:
+            if cand:
+                wit.ascend(np.array(cand), maxiter=30)
+                if refuted():
+                    return result("refuted", None, boxes, f"local ascent from a MILP candidate reaches error {float(wit.value):.9g} > {claimed_str}")
+            return result("inconclusive", None, boxes, f"{stop} with {len(heap) + 1} open boxes")
         if closed:
             proven_upper = max(proven_upper, box_ub)
         else:
@@ -524,7 +535,8 @@ def search_error_counterexample(
             top = -heap[0].key if heap else proven_upper
             progress(boxes, float(top), float(wit.value))
     if unresolved:
-        return result("inconclusive", None, boxes, f"{unresolved} solves did not end optimal")
+        clock = f" ({timed_out} stopped at the time limit {time_limit:g}s)" if timed_out else ""
+        return result("inconclusive", None, boxes, f"{unresolved} solves did not end optimal{clock}")
     return result("verified", proven_upper, boxes,
                   f"every box of the partition ({boxes} examined) has a relaxation bound <= {claimed_str} "
                   f"(largest {proven_upper:.9g})")

@@ -8,7 +8,7 @@ load the stages themselves (scipy, pyomo) before a command is chosen.
 
 from __future__ import annotations
 
-__all__ = ["DIRECT_MAX_BOXES", "EPSILON_TARGET_RATIO", "ERROR_SEARCH_MAX_BOXES", "REFIT_SEARCH_BUDGET", "REFIT_SEARCH_ROUNDS",
+__all__ = ["AUDIT_EPSILON_SECONDS", "DIRECT_MAX_BOXES", "EPSILON_TARGET_RATIO", "ERROR_SEARCH_MAX_BOXES", "REFIT_SEARCH_BUDGET", "REFIT_SEARCH_ROUNDS",
            "REFIT_SEARCH_SECONDS", "SECOND_PASS_ERROR_BOXES", "SECOND_PASS_ERROR_NODES", "SECOND_PASS_ERROR_SECONDS"]
 
 #: Default target ratio of the error-bound refinement (:func:`verify.epsilon.certify_epsilon`): the
@@ -33,6 +33,10 @@ ERROR_SEARCH_MAX_BOXES = 5000
 SECOND_PASS_ERROR_BOXES = 400
 SECOND_PASS_ERROR_NODES = 4000
 SECOND_PASS_ERROR_SECONDS = 300.0
+#: Seconds of ``verify audit``'s error-bound refinement (:func:`verify.audit.audit_network`: the
+#: audit reports within a time budget; a refinement stopped by it leaves a valid, looser bound and
+#: says so). ``verify certify``'s refinement has no clock unless ``--time-limit`` is given.
+AUDIT_EPSILON_SECONDS = 120.0
 #: Default box budget of one branch and bound of the direct route (:mod:`verify.direct`). Running
 #: out is inconclusive (fixed level) or leaves a larger gap (best first): never unsound.
 DIRECT_MAX_BOXES = 400_000
