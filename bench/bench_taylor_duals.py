@@ -3,8 +3,8 @@
 Runs the error-bound refinement (:func:`verify.epsilon.certify_epsilon`, second-order rule) on each
 case; every time a proposal computes its pieces' multipliers (``_group_bounds``: the pieces of a leaf
 share one set of inverted vertex systems, kept across leaves), the same pieces are also computed
-one by one by :func:`verify.epsilon.taylor.piece_bound` with a fresh cache (the method before
-2026-12-20), in the same process and minute. Prints the seconds of each, their ratio, how many
+one by one by :func:`verify.epsilon.taylor.piece_bound`, sharing one fresh cache per call (as the
+method before 2026-12-20 shared one per leaf), in the same process and minute. Prints the seconds of each, their ratio, how many
 pieces' multipliers differ (another optimal vertex: both are valid, the kernel evaluates what is
 written) and the largest relative difference of their bounds.
 
@@ -52,7 +52,8 @@ def run(case: str, seconds: float) -> dict[str, Any]:
         new = together(cols, r, cache)
         st["together"] += time.perf_counter() - t
         t = time.perf_counter()
-        old = [taylor.piece_bound(c0, c, rows, r, taylor.VertexCache()) for c0, c, rows in cols]
+        leaf_cache = taylor.VertexCache()
+        old = [taylor.piece_bound(c0, c, rows, r, leaf_cache) for c0, c, rows in cols]
         st["one_by_one"] += time.perf_counter() - t
         for (vn, yn), (vo, yo) in zip(new, old):
             st["pieces"] += 1

@@ -223,6 +223,39 @@ def test_batched_multipliers_give_the_dual_optimum() -> None:
             assert val == pytest.approx(want, rel=1e-5, abs=1e-8)
 
 
+def test_proposals_do_not_depend_on_the_cache_or_the_chunks(quad: tuple[Any, ReluNetwork],
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """The leaves proposed for a set of kink boxes are the same from a fresh TaylorLeaves and from
+    one whose cache is warm (the boxes in reverse order first), and with one piece or 64 pieces a
+    chunk, and with a cache too small to keep anything but the newest system: what a worker
+    proposes does not depend on what it proposed before. Fails if the cache returned another
+    key's systems, or a chunk dropped a piece's multipliers."""
+    import verify.epsilon.taylor as taylor
+
+    model, net = quad
+    boxes = [kink_box(net, j % 5, h, seed=j) for j, h in enumerate([0.05, 0.12, 0.3, 0.5, 0.8, 1.2] * 2)]
+
+    def run(order: list[int]) -> dict[int, str]:
+        tl = TaylorLeaves(BoxEvaluator(model, net), error_bound_claim(model, net, "0", [-1]))
+        out = {}
+        for i in order:
+            lo, hi = boxes[i]
+            grad_rad = tl.ev.bounds_np(lo[None, :], hi[None, :])[3]
+            out[i] = json.dumps(tl.estimate(lo[None, :], hi[None, :], grad_rad)[1][0])
+        return out
+
+    fresh = {i: run([i])[i] for i in range(len(boxes))}
+    assert sum(1 for v in fresh.values() if "split" in v) >= 6  # kinks inside: pieces and multipliers
+    assert run(list(range(len(boxes)))[::-1]) == fresh
+    for chunk in (1, 64):
+        monkeypatch.setattr(taylor, "_CHUNK", chunk)
+        assert run(list(range(len(boxes)))) == fresh
+    monkeypatch.setattr(taylor, "_CHUNK", 8)
+    real = taylor.VertexCache.__init__
+    monkeypatch.setattr(taylor.VertexCache, "__init__", lambda self, max_bytes=1: real(self, max_bytes))
+    assert run(list(range(len(boxes)))) == fresh
+
+
 def test_piece_bound_is_the_lp_optimum() -> None:
     """The multipliers of one, two and three split rows give the LP optimum (against the best of
     dense samples of the box cut by the rows)."""

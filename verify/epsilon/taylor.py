@@ -32,6 +32,8 @@ A leaf, as written in ``proof.epsilon_tree``::
 from __future__ import annotations
 
 import json
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from functools import lru_cache
 from itertools import combinations
@@ -57,9 +59,8 @@ MAX_PIECES = 64
 #: inputs) enumerated; beyond it the dual is an LP.
 MAX_VERTICES = 2000
 #: Pieces whose multipliers are computed together (a piece above the caller's limit ends a proposal
-#: after its chunk), and vertex systems kept across leaves.
+#: after its chunk).
 _CHUNK = 8
-_CACHED_SYSTEMS = 256
 #: Multipliers at most this are written as 0 (they are the rounding noise of a zero, which would
 #: otherwise depend on the order of floating-point operations, hence on the BLAS build).
 _NOISE = 1e-12
@@ -70,8 +71,9 @@ MULTIPLIER_DIGITS = 6
 
 def _short(y: float) -> float:
     """``y >= 0`` rounded to :data:`MULTIPLIER_DIGITS` significant digits (its ``repr`` is the
-    short decimal the certificate states); 0 as the integer 0 (one character in the file)."""
-    return 0 if y <= 0 else float(f"{y:.{MULTIPLIER_DIGITS}g}")
+    short decimal the certificate states); 0, as the integer 0 (one character in the file), at most
+    :data:`_NOISE`."""
+    return 0 if y <= _NOISE else float(f"{y:.{MULTIPLIER_DIGITS}g}")
 
 
 def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float]], r: np.ndarray,
@@ -152,7 +154,8 @@ def _subsets(n: int, k: int) -> np.ndarray:
 
 
 class VertexCache:
-    """The vertex systems of :func:`_dual_vertices`, shared by the pieces and signs of one leaf.
+    """The vertex systems of :func:`_dual_vertices` (and their inverses, for :func:`_group_bounds`),
+    shared by the pieces and signs of a leaf and kept, least recently used first out, across leaves.
 
     The candidate vertices solve ``M y = h`` for the k-subsets ``M`` of the hyperplanes ``[A'; I]``
     (``h = [c; 0]``). Two facts make most of that work common to the pieces of a leaf:
@@ -160,18 +163,22 @@ class VertexCache:
     * negating row ``k`` of ``A`` (the two phases of a split neuron give the rows ``(a, -f)`` and
       ``(-a, f)``) negates ``y_k`` in every vertex: ``M_A = D M_{A0} S`` with sign matrices ``D, S``
       (``S`` that of the rows), so ``|det|`` is unchanged and ``y = S solve(M_{A0}, h)``; in a
-      one-hidden-layer network every piece of a leaf has the same rows up to signs;
+      one-hidden-layer network every piece of a leaf has the same rows up to signs, and those rows
+      are the first layer's weights, so leaves that split the same neurons share them too;
     * the two signs of the bound (``c`` and ``-c``, same rows) have opposite vertices.
 
     Both are exact in floating point (IEEE arithmetic commutes with negation, and the pivoting of
-    the factorisation depends on magnitudes only), so the multipliers are those of the uncached
-    computation, bit for bit. The cache holds, per sign-normalised ``A0``, the non-singular
-    subsets and their matrices, and the last solve (for the opposite sign).
+    the factorisation depends on magnitudes only), so :func:`_dual_vertices` finds the multipliers
+    of the uncached computation, bit for bit, whatever the cache holds. The cache holds, per
+    sign-normalised ``A0``, the non-singular subsets and their matrices (and their inverses once
+    asked for), at most ``max_bytes`` of them, and the last solve (for the opposite sign). One
+    cache serves one thread.
     """
 
-    def __init__(self) -> None:
-        self.systems: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
-        self.inverses: dict[bytes, np.ndarray] = {}
+    def __init__(self, max_bytes: int = 64 << 20) -> None:
+        self.entries: OrderedDict[bytes, list[Any]] = OrderedDict()  # key -> [system or None, inverse or None, bytes]
+        self.max_bytes = max_bytes
+        self.bytes = 0
         self.last: tuple[bytes, bytes, np.ndarray] | None = None
 
     @staticmethod
@@ -185,32 +192,44 @@ class VertexCache:
         S = np.where(first < 0, -1.0, 1.0)
         return S, A * S[:, None]
 
-    def system(self, A0: np.ndarray, key: bytes) -> tuple[np.ndarray, np.ndarray] | None:
-        """The non-singular subsets of ``[A0'; I]`` (index rows) and their matrices, or None."""
-        if key not in self.systems:
+    def _entry(self, A0: np.ndarray, key: bytes) -> list[Any]:
+        entry = self.entries.get(key)
+        if entry is None:
             k, d = A0.shape
             H = np.vstack([A0.T, np.eye(k)])
             idx = _subsets(d + k, k)
             M = H[idx]  # (n, k, k)
             ok = np.abs(np.linalg.det(M)) > 1e-12
-            self.systems[key] = (M[ok], idx[ok]) if ok.any() else None
-        return self.systems[key]
+            sysm = (M[ok], idx[ok]) if ok.any() else None
+            entry = [sysm, None, 0 if sysm is None else sysm[0].nbytes + sysm[1].nbytes]
+            self.entries[key] = entry
+            self.bytes += entry[2]
+        else:
+            self.entries.move_to_end(key)
+        return entry
+
+    def system(self, A0: np.ndarray, key: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+        """The non-singular subsets of ``[A0'; I]`` (index rows) and their matrices, or None."""
+        return self._entry(A0, key)[0]  # type: ignore[no-any-return]
 
     def inverse(self, A0: np.ndarray, key: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         """The inverses of the non-singular vertex systems of ``A0`` and their subsets (as
-        :meth:`system`), or None; kept for the next leaf with the same rows."""
-        sysm = self.system(A0, key)
-        if sysm is None:
+        :meth:`system`), or None."""
+        entry = self._entry(A0, key)
+        if entry[0] is None:
             return None
-        if key not in self.inverses:
-            self.inverses[key] = np.linalg.inv(sysm[0])
-        return self.inverses[key], sysm[1]
+        inv = entry[1]
+        if inv is None:
+            inv = entry[1] = np.linalg.inv(entry[0][0])
+            entry[2] += inv.nbytes
+            self.bytes += inv.nbytes
+        return inv, entry[0][1]
 
-    def trim(self, most: int) -> None:
-        """Forget the oldest systems beyond ``most`` (a cache kept across leaves)."""
-        for store in (self.systems, self.inverses):
-            while len(store) > most:
-                store.pop(next(iter(store)))
+    def trim(self) -> None:
+        """Forget the least recently used systems beyond :attr:`max_bytes` (never the newest)."""
+        while self.bytes > self.max_bytes and len(self.entries) > 1:
+            _, entry = self.entries.popitem(last=False)
+            self.bytes -= entry[2]
 
 
 def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray,
@@ -251,7 +270,8 @@ def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, flo
     leaf): the columns whose rows are, up to the signs of whole rows, the same ``A0`` share the
     inverses of the vertex systems (:meth:`VertexCache.inverse`; in a one-hidden-layer network the
     rows are the first layer's weights, so one set serves every leaf that splits the same neurons);
-    the others, and a column without a vertex, go through :func:`piece_bound` one by one. Each
+    the others (and, as a guard, a column without a feasible vertex, which cannot happen: y = 0 is
+    one) go through :func:`piece_bound` one by one. Each
     column's multipliers are its best vertex's (rounded as :func:`piece_bound` rounds them): any
     ``y >= 0`` is valid, and the kernel evaluates the bound they give."""
     out: list[tuple[float, list[float]] | None] = [None] * len(cols)
@@ -280,7 +300,7 @@ def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, flo
         Sm = np.array([norm[q][0] for q in qs])  # (m, k)
         Y = np.matmul(Minv[None], H[:, iok][..., None])[..., 0] * Sm[:, None, :]  # (m, n, k)
         feas = np.all(Y >= -1e-12, axis=2)  # (m, n)
-        Y = np.where(Y > _NOISE, Y, 0.0)  # rounding noise of a zero multiplier is 0
+        Y = np.maximum(Y, 0.0)
         Am = np.array([norm[q][2] for q in qs])  # (m, k, d)
         bm = np.array([norm[q][3] for q in qs])  # (m, k)
         vals = np.matmul(Y, bm[..., None])[..., 0] + np.abs(C[:, None, :] - np.matmul(Y, Am)) @ r  # (m, n)
@@ -323,7 +343,7 @@ class TaylorLeaves:
         self.max_pieces = max_pieces
         self.W = ev.W
         self.b = ev.b
-        self.cache = VertexCache()  # across leaves: the same split neurons, the same vertex systems
+        self._local = threading.local()  # one VertexCache per thread, kept across leaves
 
     # -- floats ----------------------------------------------------------------------------------
     def estimate(self, lo: np.ndarray, hi: np.ndarray, grad_rad: np.ndarray,
@@ -420,7 +440,9 @@ class TaylorLeaves:
         F0 = pre(0, np.hstack([m[:, None], np.eye(d)]))
         if not walk(0, F0, [], {}):
             return float("inf"), None
-        cache = self.cache
+        cache = getattr(self._local, "cache", None)
+        if cache is None:
+            cache = self._local.cache = VertexCache()
         worst = -np.inf
         for start in range(0, len(pieces), _CHUNK):  # in chunks: a piece above ``limit`` ends the work
             part = pieces[start:start + _CHUNK]
@@ -430,7 +452,7 @@ class TaylorLeaves:
                 worst = max(worst, val + rho)
             if worst > limit:
                 break
-        cache.trim(_CACHED_SYSTEMS)
+        cache.trim()
         if worst > limit:
             return float(worst), None
         return float(worst), {"taylor": nodes}
