@@ -129,6 +129,27 @@ def test_local_engine_starts_no_cluster_for_small_work():
         eng.close()
 
 
+def test_release_stops_a_local_cluster_until_it_is_needed_again():
+    """release() (before the kernel check of a run) stops the local cluster this engine started, so
+    the process is left to the kernel's own pool; the next map starts a cluster again; an engine
+    that started none, and the kernel's job count, are unaffected."""
+    from verify.certify.outcome import kernel_jobs
+
+    eng = DaskEngine(workers=2, eager=True)
+    try:
+        ctx = Shared(_ctx, 1)
+        assert eng.map(_square, ctx, [1, 2, 3]) == [2, 5, 10] and eng._client is not None
+        pids = eng.worker_pids()
+        assert kernel_jobs(eng) == 2 and eng._client is None and eng._cluster is None
+        eng.release()  # idempotent
+        assert eng.map(_square, ctx, [4]) == [17] and eng._client is not None
+        assert eng.worker_pids() != pids  # new worker processes
+    finally:
+        eng.close()
+    InProcess().release()
+    assert kernel_jobs(InProcess()) == 1
+
+
 def _add(a: int, b: int = 0) -> int:
     return a + b
 

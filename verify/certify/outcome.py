@@ -164,9 +164,15 @@ def check_trained_for(net: ReluNetwork, model: FlatModel, source: str, *, allow:
 
 
 def kernel_jobs(engine: Engine | None) -> int:
-    """Processes for the kernel check at the end of a run: a local cluster's workers (idle by
-    then), else one. The kernel uses the standard library's pool, never Dask (``verify check --jobs``)."""
+    """Processes for the kernel check at the end of a run: a local cluster's as many workers, else
+    one. The kernel uses the standard library's pool, never Dask (``verify check --jobs``).
+
+    A local cluster is stopped first (:meth:`~verify.parallel.Engine.release`; it starts again if a
+    later stage needs it): its client's threads would make the kernel's pool *spawn* its workers
+    and pickle every leaf to them, where in a single-threaded process they fork and inherit the
+    walked trees (:mod:`verify.check.pool`)."""
     if isinstance(engine, DaskEngine) and engine.local:
+        engine.release()
         return engine.workers
     return 1
 

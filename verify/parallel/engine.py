@@ -239,6 +239,11 @@ class Engine:
     def close(self) -> None:
         """Release the workers (idempotent)."""
 
+    def release(self) -> None:
+        """Stop the processes this engine started, for now (a local cluster), so that the caller has
+        the cores and runs one thread; they start again on the next map that needs them. Nothing
+        here (and for a scheduler the engine does not own)."""
+
     def describe(self) -> str:
         """One line for logs and certificates' provenance: what ran the work."""
         return self.name
@@ -440,6 +445,13 @@ class DaskEngine(Engine):
         with contextlib.suppress(Exception):
             if cluster is not None:
                 cluster.close()
+
+    def release(self) -> None:
+        """Stop the local cluster, if this engine started one (:meth:`Engine.release`): it starts
+        again on the next map or tree that needs it. A scheduler's workers are not this engine's to
+        stop: nothing then."""
+        if self.local:
+            self.close()
 
     @property
     def local(self) -> bool:
