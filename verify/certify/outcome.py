@@ -170,7 +170,7 @@ def kernel_jobs(engine: Engine | None) -> int:
     A local cluster is stopped first (:meth:`~verify.parallel.Engine.release`; it starts again if a
     later stage needs it): its client's threads would make the kernel's pool *spawn* its workers
     and pickle every leaf to them, where in a single-threaded process they fork and inherit the
-    walked trees (:mod:`verify.check.pool`)."""
+    walked trees (:mod:`verify.check.pool`; measured a few per cent faster, docs/parallel.md)."""
     if isinstance(engine, DaskEngine) and engine.local:
         engine.release()
         return engine.workers
