@@ -76,6 +76,12 @@ def _short(y: float) -> float:
     return 0 if y <= _NOISE else float(f"{y:.{MULTIPLIER_DIGITS}g}")
 
 
+def _dual_value(c0: float, c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray, y: np.ndarray) -> float:
+    """The weak-duality bound ``c0 + y b + sum_i |c_i - (A'y)_i| r_i`` that multipliers ``y`` give
+    (floats; the kernel evaluates the same expression exactly)."""
+    return c0 + float(y @ b) + float(np.abs(c - y @ A) @ r)
+
+
 def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float]], r: np.ndarray,
                 cache: VertexCache | None = None) -> tuple[float, list[float]]:
     r"""Multipliers ``y >= 0`` for :math:`\max c_0 + c\,u` over :math:`\{|u_i| \le r_i,\ a_k u \le b_k\}`
@@ -108,7 +114,7 @@ def piece_bound(c0: float, c: np.ndarray, rows: Sequence[tuple[np.ndarray, float
     b = np.array([bb for _, bb in rows])
 
     def dual(y: np.ndarray) -> float:
-        return c0 + float(y @ b) + float(np.abs(c - y @ A) @ r)
+        return _dual_value(c0, c, A, b, r, y)
 
     if k == 1:
         a = A[0]
@@ -182,6 +188,11 @@ class VertexCache:
         self.last: tuple[bytes, bytes, np.ndarray] | None = None
 
     @staticmethod
+    def key(A0: np.ndarray) -> bytes:
+        """The cache key of sign-normalised rows ``A0`` (their number and their bytes)."""
+        return A0.shape[0].to_bytes(2, "little") + A0.tobytes()
+
+    @staticmethod
     def normalise(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(S, A0)``: the row signs ``S`` (the sign of each row's first non-zero entry, +1 for a
         zero row) and ``A0 = S A``, whose rows start positive."""
@@ -242,7 +253,7 @@ def _dual_vertices(c: np.ndarray, A: np.ndarray, b: np.ndarray, r: np.ndarray,
     k, d = A.shape
     cache = VertexCache() if cache is None else cache
     S, A0 = VertexCache.normalise(A)
-    key = A0.shape[0].to_bytes(2, "little") + A0.tobytes()
+    key = VertexCache.key(A0)
     sysm = cache.system(A0, key)
     if sysm is None:
         return None
@@ -285,7 +296,7 @@ def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, flo
         A = np.array([a for a, _ in rows])
         b = np.array([bb for _, bb in rows])
         S, A0 = VertexCache.normalise(A)
-        key = A0.shape[0].to_bytes(2, "little") + A0.tobytes()
+        key = VertexCache.key(A0)
         groups.setdefault(key, []).append(q)
         norm[q] = (S, A0, A, b)
     for key, qs in groups.items():
@@ -312,8 +323,7 @@ def _group_bounds(cols: list[tuple[float, np.ndarray, list[tuple[np.ndarray, flo
             c0, c, _ = cols[q]
             _, _, A, b = norm[q]
             y = [_short(float(v)) for v in Y[j, best[j]]]
-            ya = np.array(y)
-            out[q] = (c0 + float(ya @ b) + float(np.abs(c - ya @ A) @ r), y)
+            out[q] = (_dual_value(c0, c, A, b, r, np.array(y)), y)
     return [o if o is not None else piece_bound(c0, c, rows, r, cache) for o, (c0, c, rows) in zip(out, cols)]
 
 
